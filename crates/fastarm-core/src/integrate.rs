@@ -1,0 +1,103 @@
+//! Integrators: classic RK4, the discrete-time map of every filter `[E 3.2]`; RK4 with
+//! substeps as the reference integrator for simulated truth; and the exact Jacobian of the RK4
+//! map by forward-mode automatic differentiation `[spec fivebar, erratum 5]`.
+
+use nalgebra::{SMatrix, SVector};
+use num_dual::{DualSVec64, jacobian};
+
+use crate::error::Error;
+use crate::model::Model;
+use crate::scalar::Real;
+
+/// One classic fourth-order Runge-Kutta step of `x' = f(x)` over `h`.
+pub fn rk4_step<T: Real, const N: usize>(
+    f: impl Fn(&SVector<T, N>) -> SVector<T, N>,
+    x: &SVector<T, N>,
+    h: f64,
+) -> SVector<T, N> {
+    let (half, sixth) = (T::from(0.5 * h), T::from(h / 6.0));
+    let k1 = f(x);
+    let k2 = f(&(x + k1 * half));
+    let k3 = f(&(x + k2 * half));
+    let k4 = f(&(x + k3 * T::from(h)));
+    x + (k1 + (k2 + k3) * T::from(2.0) + k4) * sixth
+}
+
+/// The discrete-time model `x_k = F(x_{k-1}, u)`: one RK4 step of the model over `dt`, the
+/// input held constant.
+pub fn discrete_step<M, T, const NX: usize, const NU: usize, const NZ: usize>(
+    model: &M,
+    x: &SVector<T, NX>,
+    u: &SVector<f64, NU>,
+    dt: f64,
+) -> SVector<T, NX>
+where
+    M: Model<NX, NU, NZ>,
+    T: Real,
+{
+    rk4_step(|x| model.dynamics(x, u), x, dt)
+}
+
+/// The discrete map `F(x, u)` and its exact Jacobian `A = dF/dx` in one forward-mode pass.
+pub fn discrete_jacobian<M, const NX: usize, const NU: usize, const NZ: usize>(
+    model: &M,
+    x: &SVector<f64, NX>,
+    u: &SVector<f64, NU>,
+    dt: f64,
+) -> (SVector<f64, NX>, SMatrix<f64, NX, NX>)
+where
+    M: Model<NX, NU, NZ>,
+{
+    jacobian(|x: SVector<DualSVec64<NX>, NX>| discrete_step(model, &x, u, dt), x)
+}
+
+/// The measurement `h(x)` and its exact Jacobian `H = dh/dx`.
+pub fn measurement_jacobian<M, const NX: usize, const NU: usize, const NZ: usize>(
+    model: &M,
+    x: &SVector<f64, NX>,
+) -> (SVector<f64, NZ>, SMatrix<f64, NZ, NX>)
+where
+    M: Model<NX, NU, NZ>,
+{
+    jacobian(|x: SVector<DualSVec64<NX>, NX>| model.measure(&x), x)
+}
+
+/// Reference integrator for simulated truth: RK4 with equal substeps no longer than
+/// `max_step`. At the five-bar's time scales (fastest mode about 15 rad/s) a 1 ms step keeps
+/// the relative energy error near 1e-10 over 10 s, far below what the filters resolve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReferenceIntegrator {
+    max_step: f64,
+}
+
+impl ReferenceIntegrator {
+    /// An integrator whose substeps are at most `max_step` seconds long.
+    pub fn new(max_step: f64) -> Result<Self, Error> {
+        if max_step.is_finite() && max_step > 0.0 {
+            Ok(Self { max_step })
+        } else {
+            Err(Error::Input(format!("reference integrator step = {max_step}: must be a positive number")))
+        }
+    }
+
+    /// The longest substep.
+    pub fn max_step(&self) -> f64 {
+        self.max_step
+    }
+
+    /// Advances `x` over `dt` with the input held constant.
+    pub fn advance<M, const NX: usize, const NU: usize, const NZ: usize>(
+        &self,
+        model: &M,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+        dt: f64,
+    ) -> SVector<f64, NX>
+    where
+        M: Model<NX, NU, NZ>,
+    {
+        let substeps = (dt / self.max_step).ceil().max(1.0) as usize;
+        let h = dt / substeps as f64;
+        (0..substeps).fold(*x, |x, _| discrete_step(model, &x, u, h))
+    }
+}

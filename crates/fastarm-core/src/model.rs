@@ -1,0 +1,50 @@
+//! The model trait: what an estimator, a controller or a simulator needs from a robot.
+//!
+//! Dimensions are const generics: `NX` states, `NU` inputs, `NZ` measurements. A model owns
+//! its (validated) parameters; algorithms take the model by reference per call and never own it.
+
+use nalgebra::SVector;
+
+use crate::scalar::Real;
+
+/// Name, unit and meaning of one entry of a state, input, measurement or output vector.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Quantity {
+    /// Short machine name, used as a CSV column (e.g. `q_l1`).
+    pub name: &'static str,
+    /// SI unit (e.g. `rad/s^2`).
+    pub unit: &'static str,
+    /// One-line human description.
+    pub description: &'static str,
+}
+
+/// A continuous-time model `x' = f(x, u)`, `z = h(x)`, with additive noise in discrete time.
+///
+/// `f` and `h` are generic over the scalar so that dual numbers flow through them; they must
+/// not allocate.
+pub trait Model<const NX: usize, const NU: usize, const NZ: usize>: Sync {
+    /// Short name of the model, e.g. `fivebar-paper`.
+    const NAME: &'static str;
+    /// The state vector's entries.
+    const STATES: [Quantity; NX];
+    /// The input vector's entries.
+    const INPUTS: [Quantity; NU];
+    /// The measurement vector's entries.
+    const MEASUREMENTS: [Quantity; NZ];
+
+    /// Continuous dynamics `f(x, u)`: the time derivative of the state.
+    fn dynamics<T: Real>(&self, x: &SVector<T, NX>, u: &SVector<f64, NU>) -> SVector<T, NX>;
+
+    /// Noise-free measurement `h(x)`.
+    fn measure<T: Real>(&self, x: &SVector<T, NX>) -> SVector<T, NZ>;
+}
+
+/// Physical quantities reported for a state: the estimates users want, whether or not they are
+/// states (for the consistent five-bar model, acceleration and jerk are functions of the state).
+pub trait Outputs<const NX: usize, const NU: usize, const NY: usize> {
+    /// The output vector's entries.
+    const OUTPUTS: [Quantity; NY];
+
+    /// The outputs `y = g(x, u)` for a state and the input acting at that time.
+    fn outputs<T: Real>(&self, x: &SVector<T, NX>, u: &SVector<f64, NU>) -> SVector<T, NY>;
+}

@@ -1,0 +1,394 @@
+//! The five-bar parallelogram manipulator with elastic joints `[E (2.1)-(2.5)]`,
+//! `[spec fivebar]`.
+//!
+//! Two formulations share one set of parameters and one set of joint equations:
+//! - [`FiveBarPaper`]: the paper's 12-state model (2.5), errata decided (x6' uses K2);
+//!   link acceleration and jerk are integrator states x9..x12.
+//! - [`FiveBarConsistent`]: the 8 physical states; link acceleration and jerk are outputs,
+//!   functions of the state.
+//!
+//! With the parallelogram condition (2.4) `m3 l2 lc3 = m4 l1 lc4` the inertia matrix is diagonal
+//! and constant and the joints decouple: each is one [`Joint`]. Motor angles are reflected to the
+//! link side, so the gear ratios of Table 2 (r_m = 50) do not enter the equations and are not
+//! parameters here.
+
+use nalgebra::SVector;
+
+use crate::error::Error;
+use crate::model::{Model, Outputs, Quantity};
+use crate::parameters::{ParameterInfo, ParameterSet, require_positive};
+use crate::scalar::Real;
+
+/// Parameters of Tables 1 and 2 (SI units). Defaults are the paper's.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FiveBarParameters {
+    /// Link masses m1..m4 (kg), Table 1.
+    pub mass: [f64; 4],
+    /// Lengths l1, l2 (m) of links 1 and 2, Table 1 (l3, l4 do not enter the decoupled model).
+    pub length: [f64; 2],
+    /// Centre-of-gravity distances lc1..lc4 (m), Table 1.
+    pub centre_of_gravity: [f64; 4],
+    /// Link inertias I1..I4 (kg m^2), Table 2.
+    pub inertia: [f64; 4],
+    /// Joint stiffnesses K1, K2 (N m/rad), Table 2.
+    pub stiffness: [f64; 2],
+    /// Rotor viscous friction B1, B2 (N m s/rad), Table 2.
+    pub rotor_friction: [f64; 2],
+    /// Rotor inertias J1, J2 reflected to the link side (kg m^2), Table 2.
+    pub rotor_inertia: [f64; 2],
+    /// Gravitational acceleration g (m/s^2), Table 2.
+    pub gravity: f64,
+}
+
+impl Default for FiveBarParameters {
+    fn default() -> Self {
+        Self {
+            mass: [0.288, 0.0324, 0.3702, 0.2981],
+            length: [0.33, 0.12],
+            centre_of_gravity: [0.166, 0.06, 0.166, 0.075],
+            inertia: [1.0, 2.0, 1.0, 2.0],
+            stiffness: [100.0, 200.0],
+            rotor_friction: [0.1, 0.15],
+            rotor_inertia: [1.0, 1.5],
+            gravity: 9.8,
+        }
+    }
+}
+
+/// Largest relative violation of the parallelogram condition (2.4) accepted. The paper's own
+/// numbers violate it by 0.05 %; beyond 1 % the decoupled model (2.5) is no longer the robot.
+pub const PARALLELOGRAM_TOLERANCE: f64 = 0.01;
+
+const PARAMETERS: &[ParameterInfo] = &[
+    ParameterInfo { name: "m1", unit: "kg", description: "mass of link 1 (Table 1)" },
+    ParameterInfo { name: "m2", unit: "kg", description: "mass of link 2 (Table 1)" },
+    ParameterInfo { name: "m3", unit: "kg", description: "mass of link 3 (Table 1)" },
+    ParameterInfo { name: "m4", unit: "kg", description: "mass of link 4 (Table 1)" },
+    ParameterInfo { name: "l1", unit: "m", description: "length of link 1 (Table 1)" },
+    ParameterInfo { name: "l2", unit: "m", description: "length of link 2 (Table 1)" },
+    ParameterInfo { name: "lc1", unit: "m", description: "centre of gravity of link 1 (Table 1)" },
+    ParameterInfo { name: "lc2", unit: "m", description: "centre of gravity of link 2 (Table 1)" },
+    ParameterInfo { name: "lc3", unit: "m", description: "centre of gravity of link 3 (Table 1)" },
+    ParameterInfo { name: "lc4", unit: "m", description: "centre of gravity of link 4 (Table 1)" },
+    ParameterInfo { name: "I1", unit: "kg m^2", description: "inertia of link 1 (Table 2)" },
+    ParameterInfo { name: "I2", unit: "kg m^2", description: "inertia of link 2 (Table 2)" },
+    ParameterInfo { name: "I3", unit: "kg m^2", description: "inertia of link 3 (Table 2)" },
+    ParameterInfo { name: "I4", unit: "kg m^2", description: "inertia of link 4 (Table 2)" },
+    ParameterInfo { name: "K1", unit: "N m/rad", description: "stiffness of joint 1 (Table 2)" },
+    ParameterInfo { name: "K2", unit: "N m/rad", description: "stiffness of joint 2 (Table 2)" },
+    ParameterInfo { name: "B1", unit: "N m s/rad", description: "rotor friction of joint 1 (Table 2)" },
+    ParameterInfo { name: "B2", unit: "N m s/rad", description: "rotor friction of joint 2 (Table 2)" },
+    ParameterInfo { name: "J1", unit: "kg m^2", description: "rotor inertia of joint 1, link side (Table 2)" },
+    ParameterInfo { name: "J2", unit: "kg m^2", description: "rotor inertia of joint 2, link side (Table 2)" },
+    ParameterInfo { name: "g", unit: "m/s^2", description: "gravitational acceleration (Table 2)" },
+];
+
+impl ParameterSet for FiveBarParameters {
+    const MODEL: &'static str = "fivebar";
+    const PARAMETERS: &'static [ParameterInfo] = PARAMETERS;
+
+    fn slot(&mut self, name: &str) -> Option<&mut f64> {
+        Some(match name {
+            "m1" => &mut self.mass[0],
+            "m2" => &mut self.mass[1],
+            "m3" => &mut self.mass[2],
+            "m4" => &mut self.mass[3],
+            "l1" => &mut self.length[0],
+            "l2" => &mut self.length[1],
+            "lc1" => &mut self.centre_of_gravity[0],
+            "lc2" => &mut self.centre_of_gravity[1],
+            "lc3" => &mut self.centre_of_gravity[2],
+            "lc4" => &mut self.centre_of_gravity[3],
+            "I1" => &mut self.inertia[0],
+            "I2" => &mut self.inertia[1],
+            "I3" => &mut self.inertia[2],
+            "I4" => &mut self.inertia[3],
+            "K1" => &mut self.stiffness[0],
+            "K2" => &mut self.stiffness[1],
+            "B1" => &mut self.rotor_friction[0],
+            "B2" => &mut self.rotor_friction[1],
+            "J1" => &mut self.rotor_inertia[0],
+            "J2" => &mut self.rotor_inertia[1],
+            "g" => &mut self.gravity,
+            _ => return None,
+        })
+    }
+
+    fn validate(&self) -> Result<(), Error> {
+        let mut copy = *self;
+        for info in PARAMETERS {
+            let value = copy.slot(info.name).map_or(f64::NAN, |v| *v);
+            if !value.is_finite() {
+                return Err(Error::Parameter(format!("fivebar parameter '{}' = {value}: must be finite", info.name)));
+            }
+            // Friction may vanish (the energy test needs B = 0) and so may gravity; the rest is
+            // a mass, a length, an inertia or a stiffness.
+            if info.name != "g" {
+                require_positive("fivebar", info.name, value, info.name.starts_with('B'))?;
+            }
+        }
+        let [_, _, m3, m4] = self.mass;
+        let [l1, l2] = self.length;
+        let [_, _, lc3, lc4] = self.centre_of_gravity;
+        let (left, right) = (m3 * l2 * lc3, m4 * l1 * lc4);
+        let violation = (left - right).abs() / left.max(right);
+        if violation > PARALLELOGRAM_TOLERANCE {
+            return Err(Error::Parameter(format!(
+                "fivebar parameters violate the parallelogram condition (2.4) m3 l2 lc3 = m4 l1 lc4: \
+                 {left:.6} vs {right:.6} ({:.2} % apart, at most {:.0} % allowed), so the joints \
+                 would not decouple",
+                100.0 * violation,
+                100.0 * PARALLELOGRAM_TOLERANCE
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// One decoupled elastic joint: a link of constant inertia `d` under gravity torque
+/// `g c cos q_l`, a spring `k`, and a rotor of inertia `j` with viscous friction `b`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Joint {
+    /// Link-side inertia d_ii (d11 or d22).
+    pub d: f64,
+    /// Gravity coefficient c_i times g: the gravity torque is `gc cos q_l`.
+    pub gc: f64,
+    /// Joint stiffness K_i.
+    pub k: f64,
+    /// Rotor inertia J_i.
+    pub j: f64,
+    /// Rotor friction B_i.
+    pub b: f64,
+}
+
+impl Joint {
+    /// Link acceleration `[E (2.5) x5', x6']`.
+    pub fn link_acceleration<T: Real>(&self, ql: T, qm: T) -> T {
+        (-(ql.cos() * self.gc) - (ql - qm) * self.k) / self.d
+    }
+
+    /// Motor acceleration `[E (2.5) x7', x8']`.
+    pub fn motor_acceleration<T: Real>(&self, u: f64, ql: T, qm: T, dqm: T) -> T {
+        (-(dqm * self.b) - (qm - ql) * self.k + u) / self.j
+    }
+
+    /// Link jerk, the time derivative of the link acceleration `[E (2.5) x9', x10']`.
+    pub fn link_jerk<T: Real>(&self, ql: T, dql: T, dqm: T) -> T {
+        (dql * ql.sin() * self.gc - (dql - dqm) * self.k) / self.d
+    }
+
+    /// Link snap, the time derivative of the jerk `[E (2.5) x11', x12']`, with the link and motor
+    /// accelerations `ddql`, `ddqm` given.
+    pub fn link_snap<T: Real>(&self, ql: T, dql: T, ddql: T, ddqm: T) -> T {
+        (ddql * ql.sin() * self.gc + dql * dql * ql.cos() * self.gc - (ddql - ddqm) * self.k) / self.d
+    }
+
+    /// Total energy of the joint: kinetic, spring and gravity (potential `gc sin q_l`).
+    pub fn energy(&self, ql: f64, qm: f64, dql: f64, dqm: f64) -> f64 {
+        0.5 * self.d * dql * dql + 0.5 * self.j * dqm * dqm + 0.5 * self.k * (ql - qm).powi(2) + self.gc * ql.sin()
+    }
+}
+
+/// The two joints of the five-bar, built from validated parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FiveBar {
+    /// Joint 1 and joint 2.
+    pub joints: [Joint; 2],
+    parameters: FiveBarParameters,
+}
+
+impl FiveBar {
+    /// Validates the parameters and derives d11, d22, c1, c2 `[spec fivebar]`.
+    pub fn new(parameters: FiveBarParameters) -> Result<Self, Error> {
+        parameters.validate()?;
+        Ok(Self::derive(parameters))
+    }
+
+    fn derive(parameters: FiveBarParameters) -> Self {
+        let p = &parameters;
+        let [m1, m2, m3, m4] = p.mass;
+        let [l1, l2] = p.length;
+        let [lc1, lc2, lc3, lc4] = p.centre_of_gravity;
+        let [i1, i2, i3, i4] = p.inertia;
+        let d = [
+            m1 * lc1 * lc1 + m3 * lc3 * lc3 + m4 * l1 * l1 + i1 + i3,
+            m2 * lc2 * lc2 + m3 * l2 * l2 + m4 * lc4 * lc4 + i2 + i4,
+        ];
+        let c = [m1 * lc1 + m3 * lc3 + m4 * l1, m2 * lc2 + m3 * l2 - m4 * lc4];
+        let joint = |i: usize| Joint {
+            d: d[i],
+            gc: p.gravity * c[i],
+            k: p.stiffness[i],
+            j: p.rotor_inertia[i],
+            b: p.rotor_friction[i],
+        };
+        Self { joints: [joint(0), joint(1)], parameters }
+    }
+
+    /// The parameters this model was built from.
+    pub fn parameters(&self) -> &FiveBarParameters {
+        &self.parameters
+    }
+
+    /// Link inertias (d11, d22).
+    pub fn link_inertias(&self) -> [f64; 2] {
+        [self.joints[0].d, self.joints[1].d]
+    }
+
+    /// Gravity coefficients (c1, c2), without g.
+    pub fn gravity_coefficients(&self) -> [f64; 2] {
+        let g = self.parameters.gravity;
+        self.joints.map(|j| if g == 0.0 { 0.0 } else { j.gc / g })
+    }
+
+    /// Derivative of the 8 physical states `(q_l, q_m, dq_l, dq_m)` and, from it, the link
+    /// jerk and snap: `[x1'..x8', jerk1, jerk2, snap1, snap2]`, all from the physical state.
+    fn physical<T: Real>(&self, x: &[T; 8], u: &SVector<f64, 2>) -> [T; 12] {
+        let [j1, j2] = &self.joints;
+        let [ql1, ql2, qm1, qm2, dql1, dql2, dqm1, dqm2] = *x;
+        let (a1, a2) = (j1.link_acceleration(ql1, qm1), j2.link_acceleration(ql2, qm2));
+        let (am1, am2) = (j1.motor_acceleration(u[0], ql1, qm1, dqm1), j2.motor_acceleration(u[1], ql2, qm2, dqm2));
+        [
+            dql1,
+            dql2,
+            dqm1,
+            dqm2,
+            a1,
+            a2,
+            am1,
+            am2,
+            j1.link_jerk(ql1, dql1, dqm1),
+            j2.link_jerk(ql2, dql2, dqm2),
+            j1.link_snap(ql1, dql1, a1, am1),
+            j2.link_snap(ql2, dql2, a2, am2),
+        ]
+    }
+
+    /// Total energy (kinetic + spring + gravity) of the physical state.
+    pub fn energy(&self, x: &[f64; 8]) -> f64 {
+        let [ql1, ql2, qm1, qm2, dql1, dql2, dqm1, dqm2] = *x;
+        self.joints[0].energy(ql1, qm1, dql1, dqm1) + self.joints[1].energy(ql2, qm2, dql2, dqm2)
+    }
+
+    /// Link acceleration, jerk and snap of both joints from the physical state:
+    /// `[ddq_l1, ddq_l2, dddq_l1, dddq_l2, ddddq_l1, ddddq_l2]`. This is how the simulator
+    /// computes the truth, never from the 12-state integrators.
+    pub fn link_derivatives(&self, x: &[f64; 8], u: &SVector<f64, 2>) -> [f64; 6] {
+        let d = self.physical(x, u);
+        [d[4], d[5], d[8], d[9], d[10], d[11]]
+    }
+}
+
+impl Default for FiveBar {
+    /// The paper's robot (Tables 1 and 2), whose parameters are valid by construction.
+    fn default() -> Self {
+        Self::derive(FiveBarParameters::default())
+    }
+}
+
+const fn q(name: &'static str, unit: &'static str, description: &'static str) -> Quantity {
+    Quantity { name, unit, description }
+}
+
+/// The 12 quantities every five-bar estimate reports, in the paper's state order.
+pub const FIVEBAR_QUANTITIES: [Quantity; 12] = [
+    q("q_l1", "rad", "link angle, joint 1"),
+    q("q_l2", "rad", "link angle, joint 2"),
+    q("q_m1", "rad", "motor angle reflected to the link side, joint 1"),
+    q("q_m2", "rad", "motor angle reflected to the link side, joint 2"),
+    q("dq_l1", "rad/s", "link velocity, joint 1"),
+    q("dq_l2", "rad/s", "link velocity, joint 2"),
+    q("dq_m1", "rad/s", "motor velocity, joint 1"),
+    q("dq_m2", "rad/s", "motor velocity, joint 2"),
+    q("ddq_l1", "rad/s^2", "link acceleration, joint 1"),
+    q("ddq_l2", "rad/s^2", "link acceleration, joint 2"),
+    q("dddq_l1", "rad/s^3", "link jerk, joint 1"),
+    q("dddq_l2", "rad/s^3", "link jerk, joint 2"),
+];
+
+const INPUTS: [Quantity; 2] = [q("u1", "N m", "motor torque, joint 1"), q("u2", "N m", "motor torque, joint 2")];
+
+const MEASUREMENTS: [Quantity; 4] = [
+    FIVEBAR_QUANTITIES[0],
+    FIVEBAR_QUANTITIES[1],
+    FIVEBAR_QUANTITIES[4],
+    FIVEBAR_QUANTITIES[5],
+];
+
+/// Measurement `[E (3.5)]`: link angles and link velocities.
+fn measure_links<T: Real, const N: usize>(x: &SVector<T, N>) -> SVector<T, 4> {
+    SVector::from([x[0], x[1], x[4], x[5]])
+}
+
+fn physical_part<T: Real, const N: usize>(x: &SVector<T, N>) -> [T; 8] {
+    [x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7]]
+}
+
+/// The paper's 12-state model `[E (2.5)]`, errata 2 and 3 of `[spec fivebar]` applied.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct FiveBarPaper(pub FiveBar);
+
+impl Model<12, 2, 4> for FiveBarPaper {
+    const NAME: &'static str = "fivebar-paper";
+    const STATES: [Quantity; 12] = FIVEBAR_QUANTITIES;
+    const INPUTS: [Quantity; 2] = INPUTS;
+    const MEASUREMENTS: [Quantity; 4] = MEASUREMENTS;
+
+    /// `x9..x12` are driven by `x1..x8` and never feed back: exactly (2.5) as printed.
+    fn dynamics<T: Real>(&self, x: &SVector<T, 12>, u: &SVector<f64, 2>) -> SVector<T, 12> {
+        SVector::from(self.0.physical(&physical_part(x), u))
+    }
+
+    fn measure<T: Real>(&self, x: &SVector<T, 12>) -> SVector<T, 4> {
+        measure_links(x)
+    }
+}
+
+impl Outputs<12, 2, 12> for FiveBarPaper {
+    const OUTPUTS: [Quantity; 12] = FIVEBAR_QUANTITIES;
+
+    /// The paper's estimates are its states: acceleration and jerk are x9..x12.
+    fn outputs<T: Real>(&self, x: &SVector<T, 12>, _u: &SVector<f64, 2>) -> SVector<T, 12> {
+        *x
+    }
+}
+
+/// The consistent 8-state model `[spec fivebar, consistent formulation]`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct FiveBarConsistent(pub FiveBar);
+
+impl Model<8, 2, 4> for FiveBarConsistent {
+    const NAME: &'static str = "fivebar-consistent";
+    const STATES: [Quantity; 8] = [
+        FIVEBAR_QUANTITIES[0],
+        FIVEBAR_QUANTITIES[1],
+        FIVEBAR_QUANTITIES[2],
+        FIVEBAR_QUANTITIES[3],
+        FIVEBAR_QUANTITIES[4],
+        FIVEBAR_QUANTITIES[5],
+        FIVEBAR_QUANTITIES[6],
+        FIVEBAR_QUANTITIES[7],
+    ];
+    const INPUTS: [Quantity; 2] = INPUTS;
+    const MEASUREMENTS: [Quantity; 4] = MEASUREMENTS;
+
+    fn dynamics<T: Real>(&self, x: &SVector<T, 8>, u: &SVector<f64, 2>) -> SVector<T, 8> {
+        let d = self.0.physical(&physical_part(x), u);
+        SVector::from([d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7]])
+    }
+
+    fn measure<T: Real>(&self, x: &SVector<T, 8>) -> SVector<T, 4> {
+        measure_links(x)
+    }
+}
+
+impl Outputs<8, 2, 12> for FiveBarConsistent {
+    const OUTPUTS: [Quantity; 12] = FIVEBAR_QUANTITIES;
+
+    /// The 8 states, then link acceleration `[E (2.5) x5', x6']` and jerk `[E (2.5) x9', x10']`
+    /// as functions of the state.
+    fn outputs<T: Real>(&self, x: &SVector<T, 8>, u: &SVector<f64, 2>) -> SVector<T, 12> {
+        let d = self.0.physical(&physical_part(x), u);
+        SVector::from([x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], d[4], d[5], d[8], d[9]])
+    }
+}

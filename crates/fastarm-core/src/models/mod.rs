@@ -1,0 +1,4 @@
+//! Robot models. Adding a robot means adding one file here that implements
+//! [`crate::Model`], [`crate::Outputs`] and [`crate::parameters::ParameterSet`].
+
+pub mod fivebar;
