@@ -13,6 +13,7 @@ pub mod integrate;
 pub mod model;
 pub mod models;
 pub mod parameters;
+pub mod scenarios;
 pub mod scalar;
 pub mod sim;
 

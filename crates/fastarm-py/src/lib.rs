@@ -1,1 +1,17 @@
+//! `fastarm._core`: the private extension module behind the `fastarm` Python package.
+//!
+//! This crate only converts (numpy arrays and dicts to fixed-size vectors and parameter sets),
+//! checks shapes and dispatches to `fastarm-core`; it holds no numerics of its own.
 
+mod convert;
+mod errors;
+mod fivebar;
+
+use pyo3::prelude::*;
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    fivebar::register(m)?;
+    Ok(())
+}

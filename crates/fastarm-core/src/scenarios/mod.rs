@@ -1,0 +1,3 @@
+//! The papers' experimental set-ups as data: initial states, covariances, inputs, timing.
+
+pub mod fivebar_paper;

@@ -1,0 +1,32 @@
+"""fastarm: state estimation and control of fast and flexible robot manipulators.
+
+A Rust core (the private module ``fastarm._core``) holds every model and algorithm; this
+package resolves settings, reads and writes files, draws figures and runs experiments.
+"""
+
+from . import fivebar
+from ._core import __version__
+from .errors import DataError, FastarmError, InputError, NumericalError, ParameterError
+
+MODELS = ("fivebar",)
+
+
+def simulate(model: str = "fivebar", **settings):
+    """Simulate a robot's truth and noisy sensors; ``settings`` as for the model's ``simulate``
+    (five-bar: :func:`fastarm.fivebar.simulate`)."""
+    if model != "fivebar":
+        raise InputError(f"unknown model {model!r}; known models: {', '.join(MODELS)}")
+    return fivebar.simulate(**settings)
+
+
+__all__ = [
+    "__version__",
+    "fivebar",
+    "MODELS",
+    "simulate",
+    "FastarmError",
+    "ParameterError",
+    "InputError",
+    "DataError",
+    "NumericalError",
+]
