@@ -122,5 +122,6 @@ def _check_time(t: np.ndarray, path: Path, lines: list[int]) -> None:
             raise DataError(f"{path}, line {lines[i]}, column 't': the time must be a finite number, found empty or NaN")
         if i and value <= t[i - 1]:
             raise DataError(
-                f"{path}, line {lines[i]}, column 't': time {value!r} is not greater than the previous {t[i - 1]!r}"
+                f"{path}, line {lines[i]}, column 't': time {float(value)!r} is not greater than the previous "
+                f"{float(t[i - 1])!r}"
             )

@@ -1,0 +1,1 @@
+"""Independent NumPy reference implementations, for tests only."""
