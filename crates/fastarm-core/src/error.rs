@@ -14,6 +14,10 @@ pub enum Error {
     /// under the `error` repair policy).
     #[error("{0}")]
     Numerical(String),
+    /// A point or configuration of a robot's geometry is unreachable, outside its working mode,
+    /// or within the margin of a singularity.
+    #[error("{0}")]
+    Geometry(String),
 }
 
 impl Error {
@@ -23,6 +27,18 @@ impl Error {
             Error::Parameter(_) => 1,
             Error::Input(_) => 2,
             Error::Numerical(_) => 3,
+            Error::Geometry(_) => 4,
+        }
+    }
+
+    /// The same error with its message prefixed by `context` (e.g. `row 5 (t = 0.07 s)`).
+    pub fn in_context(self, context: &str) -> Self {
+        let prefix = |message: String| format!("{context}: {message}");
+        match self {
+            Error::Parameter(message) => Error::Parameter(prefix(message)),
+            Error::Input(message) => Error::Input(prefix(message)),
+            Error::Numerical(message) => Error::Numerical(prefix(message)),
+            Error::Geometry(message) => Error::Geometry(prefix(message)),
         }
     }
 }

@@ -9,6 +9,7 @@
 //! paper, and `[spec fivebar]` / `[spec par2]` to the decisions in `shared/spec/`.
 
 pub mod error;
+pub mod estimate;
 pub mod integrate;
 pub mod model;
 pub mod models;

@@ -1,0 +1,175 @@
+//! The extended Kalman filter `[E (3.3)-(3.4)]` with the exact Jacobian of the discrete RK4
+//! map `[spec fivebar, errata 5 and 6]` and the Joseph-form covariance update.
+
+use nalgebra::{SMatrix, SVector};
+use num_dual::{DualSVec64, jacobian};
+
+use crate::error::Error;
+use crate::estimate::measurement::{MeasurementMask, UpdateReport, correction};
+use crate::estimate::settings::{FilterSettings, ValidatedSettings};
+use crate::estimate::sigma_points::Moments;
+use crate::estimate::symmetric::{require_finite_and_symmetric, require_finite_vector, symmetrise};
+use crate::estimate::{Diagnostics, Estimate, Filter, check_finite_result, check_prediction_arguments};
+use crate::integrate::{discrete_jacobian, measurement_jacobian};
+use crate::model::{Model, Outputs};
+
+/// Extended Kalman filter of `NX` states and `NZ` measurements, noise additive (W = V = I in
+/// (3.3)-(3.4)).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExtendedKalmanFilter<const NX: usize, const NZ: usize> {
+    settings: ValidatedSettings<NX, NZ>,
+    state: SVector<f64, NX>,
+    covariance: SMatrix<f64, NX, NX>,
+    diagnostics: Diagnostics,
+}
+
+impl<const NX: usize, const NZ: usize> ExtendedKalmanFilter<NX, NZ> {
+    /// A filter at `(x̂₀, P₀)` of `settings`, which are validated here once.
+    ///
+    /// # Errors
+    /// [`Error::Input`] naming the quantity, the index and the value: a non-finite entry, an
+    /// asymmetric covariance, P₀ or R not positive definite, Q not positive semi-definite, or
+    /// invalid repair-policy parameters.
+    pub fn new(settings: FilterSettings<NX, NZ>) -> Result<Self, Error> {
+        let settings = ValidatedSettings::new(&settings)?;
+        Ok(Self {
+            state: settings.settings.initial_state,
+            covariance: settings.settings.initial_covariance,
+            settings,
+            diagnostics: Diagnostics::default(),
+        })
+    }
+
+    /// The validated settings (covariances symmetrised).
+    pub fn settings(&self) -> &FilterSettings<NX, NZ> {
+        &self.settings.settings
+    }
+}
+
+impl<const NX: usize, const NU: usize, const NZ: usize> Filter<NX, NU, NZ> for ExtendedKalmanFilter<NX, NZ> {
+    /// Time update.
+    ///
+    /// # Equations
+    /// ```text
+    /// x̂⁻_k = F(x̂_{k−1}, u)                       [E (3.3)], [spec fivebar, erratum 6]
+    /// A_k  = ∂F/∂x (x̂_{k−1}, u)                  [spec fivebar, erratum 5]
+    /// P⁻_k = A_k P_{k−1} A_kᵀ + Q                 [E (3.3)], W = I
+    /// ```
+    /// `F` is one RK4 step over `time_step`; `A_k` its exact Jacobian by forward-mode automatic
+    /// differentiation, not the Jacobian of the continuous right-hand side.
+    fn predict<M: Model<NX, NU, NZ>>(
+        &mut self,
+        model: &M,
+        input: &SVector<f64, NU>,
+        time_step: f64,
+    ) -> Result<(), Error> {
+        check_prediction_arguments(input, time_step)?;
+        // [E (3.3)], [spec fivebar, errata 5 and 6]: the a posteriori estimate through the RK4 map.
+        let (state, transition) = discrete_jacobian::<M, NX, NU, NZ>(model, &self.state, input, time_step);
+        // [E (3.3)]
+        let covariance =
+            symmetrise(&(transition * self.covariance * transition.transpose() + self.settings.settings.process_noise));
+        check_finite_result("EKF prediction", &state, &covariance)?;
+        self.state = state;
+        self.covariance = covariance;
+        self.diagnostics.predictions += 1;
+        Ok(())
+    }
+
+    /// Measurement update.
+    ///
+    /// # Equations
+    /// ```text
+    /// H_k  = ∂h/∂x (x̂⁻_k), missing rows zeroed            [E (3.4)], V = I
+    /// ν    = z_k − h(x̂⁻_k), missing entries zeroed         [E (3.4)]
+    /// R'   = R, missing rows and columns of the identity
+    /// S    = H_k P⁻_k H_kᵀ + R'                             [E (3.4)]
+    /// K_k  = P⁻_k H_kᵀ S⁻¹                                  [E (3.4)]
+    /// x̂_k  = x̂⁻_k + K_k ν                                   [E (3.4)]
+    /// P_k  = (I − K_k H_k) P⁻_k (I − K_k H_k)ᵀ + K_k R' K_kᵀ   Joseph form of [E (3.4)]
+    /// NIS  = νᵀ S⁻¹ ν
+    /// ```
+    /// The Joseph form equals (3.4)'s `(I − K H) P⁻` for the optimal gain and stays symmetric
+    /// positive semi-definite under rounding and after a repaired `S`.
+    fn update<M: Model<NX, NU, NZ>>(
+        &mut self,
+        model: &M,
+        measurement: &SVector<f64, NZ>,
+    ) -> Result<UpdateReport<NZ>, Error> {
+        let mask = MeasurementMask::of(measurement)?;
+        if mask.rows == 0 {
+            self.diagnostics.skipped_updates += 1;
+            return Ok(UpdateReport::skipped());
+        }
+        let mut diagnostics = self.diagnostics;
+        // [E (3.4)]
+        let (predicted, mut sensitivity) = measurement_jacobian::<M, NX, NU, NZ>(model, &self.state);
+        let mut innovation = measurement - predicted;
+        mask.zero_missing(&mut innovation);
+        mask.zero_missing_rows(&mut sensitivity);
+        let noise = mask.masked_noise(&self.settings.settings.measurement_noise);
+        let cross = self.covariance * sensitivity.transpose();
+        // [E (3.4)]
+        let innovation_covariance = symmetrise(&(sensitivity * cross + noise));
+        let gain = correction(&cross, &innovation_covariance, &innovation, &self.settings.settings.repair)?;
+        diagnostics.innovation_covariance.record(gain.repair);
+        let k = gain.gain;
+        // [E (3.4)]
+        let state = self.state + k * innovation;
+        let reduction = SMatrix::<f64, NX, NX>::identity() - k * sensitivity;
+        // [E (3.4)], Joseph form.
+        let covariance = symmetrise(&(reduction * self.covariance * reduction.transpose() + k * noise * k.transpose()));
+        check_finite_result("EKF update", &state, &covariance)?;
+        diagnostics.updates += 1;
+        self.state = state;
+        self.covariance = covariance;
+        self.diagnostics = diagnostics;
+        Ok(UpdateReport {
+            innovation: mask.report_vector(&innovation),
+            innovation_covariance: mask.report_matrix(&gain.innovation_covariance),
+            normalised_innovation_squared: gain.normalised_innovation_squared,
+            rows_used: mask.rows,
+        })
+    }
+
+    /// Output moments by linearisation.
+    ///
+    /// # Equations
+    /// ```text
+    /// ȳ   = g(x̂, u)
+    /// P_y = G P Gᵀ,   G = ∂g/∂x (x̂, u) by forward-mode automatic differentiation
+    /// ```
+    fn output_moments<O: Outputs<NX, NU, NY>, const NY: usize>(
+        &self,
+        model: &O,
+        input: &SVector<f64, NU>,
+    ) -> Result<Moments<NY>, Error> {
+        require_finite_vector("input u", input)?;
+        let (mean, sensitivity) = jacobian(|x: SVector<DualSVec64<NX>, NX>| model.outputs(&x, input), &self.state);
+        let covariance = symmetrise(&(sensitivity * self.covariance * sensitivity.transpose()));
+        check_finite_result("EKF output moments", &mean, &covariance)?;
+        Ok(Moments { mean, covariance, repair: None })
+    }
+}
+
+impl<const NX: usize, const NZ: usize> Estimate<NX> for ExtendedKalmanFilter<NX, NZ> {
+    fn state(&self) -> &SVector<f64, NX> {
+        &self.state
+    }
+
+    fn covariance(&self) -> &SMatrix<f64, NX, NX> {
+        &self.covariance
+    }
+
+    fn diagnostics(&self) -> &Diagnostics {
+        &self.diagnostics
+    }
+
+    fn set_estimate(&mut self, state: &SVector<f64, NX>, covariance: &SMatrix<f64, NX, NX>) -> Result<(), Error> {
+        require_finite_vector("state estimate", state)?;
+        require_finite_and_symmetric("state covariance", covariance)?;
+        self.state = *state;
+        self.covariance = symmetrise(covariance);
+        Ok(())
+    }
+}

@@ -1,0 +1,153 @@
+//! Measurements with missing components, and the gain computation every filter shares.
+//!
+//! A NaN entry of `z` marks a missing component. With fixed sizes the update uses only the
+//! available rows exactly: the missing rows of the measurement Jacobian (EKF) or of the
+//! measurement deviations (UKF) and of the innovation are zeroed, and the missing rows and
+//! columns of R replaced by the identity. The innovation covariance then is block diagonal
+//! with an identity block for the missing rows, its inverse too, and the gain's columns for
+//! them vanish: the update equals that with the reduced measurement.
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::error::Error;
+use crate::estimate::repair::{Repair, RepairPolicy, factorise};
+
+/// Which components of a measurement are available.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MeasurementMask<const NZ: usize> {
+    /// `available[i]` is false where `z[i]` is NaN.
+    pub available: [bool; NZ],
+    /// Number of available components.
+    pub rows: usize,
+}
+
+impl<const NZ: usize> MeasurementMask<NZ> {
+    /// Reads the mask of `z`: NaN is missing, ±∞ is an error.
+    pub fn of(z: &SVector<f64, NZ>) -> Result<Self, Error> {
+        let mut available = [false; NZ];
+        let mut rows = 0;
+        for (i, value) in z.iter().enumerate() {
+            if value.is_infinite() {
+                return Err(Error::Input(format!(
+                    "measurement {i} = {value}: must be finite, or NaN for a missing component"
+                )));
+            }
+            available[i] = !value.is_nan();
+            rows += usize::from(available[i]);
+        }
+        Ok(Self { available, rows })
+    }
+
+    /// Zeroes the missing entries of a vector.
+    pub fn zero_missing(&self, vector: &mut SVector<f64, NZ>) {
+        for (i, value) in vector.iter_mut().enumerate() {
+            if !self.available[i] {
+                *value = 0.0;
+            }
+        }
+    }
+
+    /// Zeroes the missing rows of a matrix.
+    pub fn zero_missing_rows<const C: usize>(&self, matrix: &mut SMatrix<f64, NZ, C>) {
+        for (i, available) in self.available.iter().enumerate() {
+            if !available {
+                matrix.row_mut(i).fill(0.0);
+            }
+        }
+    }
+
+    /// `R` with its missing rows and columns replaced by the identity's.
+    pub fn masked_noise(&self, measurement_noise: &SMatrix<f64, NZ, NZ>) -> SMatrix<f64, NZ, NZ> {
+        let mut masked = *measurement_noise;
+        for (i, available) in self.available.iter().enumerate() {
+            if !available {
+                masked.row_mut(i).fill(0.0);
+                masked.column_mut(i).fill(0.0);
+                masked[(i, i)] = 1.0;
+            }
+        }
+        masked
+    }
+
+    /// The identity on the missing rows, zero elsewhere: what the augmented UKF, which carries R
+    /// in its sigma points, adds to its innovation covariance.
+    pub fn missing_identity(&self) -> SMatrix<f64, NZ, NZ> {
+        self.masked_noise(&SMatrix::zeros())
+    }
+
+    /// NaN in the missing entries, for reporting.
+    pub fn report_vector(&self, vector: &SVector<f64, NZ>) -> SVector<f64, NZ> {
+        SVector::from_fn(|i, _| if self.available[i] { vector[i] } else { f64::NAN })
+    }
+
+    /// NaN in the missing rows and columns, for reporting.
+    pub fn report_matrix(&self, matrix: &SMatrix<f64, NZ, NZ>) -> SMatrix<f64, NZ, NZ> {
+        SMatrix::from_fn(|i, j| if self.available[i] && self.available[j] { matrix[(i, j)] } else { f64::NAN })
+    }
+}
+
+/// What one measurement update did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UpdateReport<const NZ: usize> {
+    /// Innovation `z − ẑ⁻`; NaN for missing components (all NaN if the update was skipped).
+    pub innovation: SVector<f64, NZ>,
+    /// Innovation covariance `S` as used for the gain (after any repair); NaN in the rows and
+    /// columns of missing components.
+    pub innovation_covariance: SMatrix<f64, NZ, NZ>,
+    /// Normalised innovation squared `νᵀ S⁻¹ ν` over the available components; NaN if the
+    /// update was skipped.
+    pub normalised_innovation_squared: f64,
+    /// Number of measurement components used; 0 if the update was skipped.
+    pub rows_used: usize,
+}
+
+impl<const NZ: usize> UpdateReport<NZ> {
+    /// The report of an update skipped because every component was missing.
+    pub fn skipped() -> Self {
+        Self {
+            innovation: SVector::repeat(f64::NAN),
+            innovation_covariance: SMatrix::repeat(f64::NAN),
+            normalised_innovation_squared: f64::NAN,
+            rows_used: 0,
+        }
+    }
+
+    /// Whether the update was skipped.
+    pub fn is_skipped(&self) -> bool {
+        self.rows_used == 0
+    }
+}
+
+/// The Kalman gain and what is reported with it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Correction<const NX: usize, const NZ: usize> {
+    /// `K = C S⁻¹`.
+    pub gain: SMatrix<f64, NX, NZ>,
+    /// `S` as used (repaired if needed).
+    pub innovation_covariance: SMatrix<f64, NZ, NZ>,
+    /// `νᵀ S⁻¹ ν`.
+    pub normalised_innovation_squared: f64,
+    /// The repair of `S`, if any.
+    pub repair: Option<Repair>,
+}
+
+/// `K = C S⁻¹` `[E (3.4)]`, `[E (4.8)]`, by a Cholesky solve instead of an inverse, for the
+/// cross-covariance `C` (`P Hᵀ` in the EKF, `P_xz` in the UKF), the innovation covariance
+/// `S` and the masked innovation `ν`.
+pub(crate) fn correction<const NX: usize, const NZ: usize>(
+    cross_covariance: &SMatrix<f64, NX, NZ>,
+    innovation_covariance: &SMatrix<f64, NZ, NZ>,
+    innovation: &SVector<f64, NZ>,
+    repair: &RepairPolicy,
+) -> Result<Correction<NX, NZ>, Error> {
+    let factorisation = factorise(innovation_covariance, repair, "innovation covariance S")?;
+    // S is symmetric, so Kᵀ = S⁻¹ Cᵀ.
+    let gain = factorisation.cholesky.solve(&cross_covariance.transpose()).transpose();
+    let normalised_innovation_squared = innovation.dot(&factorisation.cholesky.solve(innovation));
+    Ok(Correction {
+        gain,
+        innovation_covariance: factorisation.matrix,
+        normalised_innovation_squared,
+        repair: factorisation.repair,
+    })
+}

@@ -1,0 +1,175 @@
+//! State estimators: the extended Kalman filter `[E 3]`, the scaled unscented Kalman filter in
+//! additive and augmented form `[E 4]`, and a runner over a log.
+//!
+//! Every filter implements [`Filter`]: a constant model is passed to each step (filters never
+//! own it), a step never allocates on success and never panics, and a step that returns an
+//! error leaves the filter exactly as it was (each step computes into locals and commits at
+//! its end). Noise is additive in discrete time, `x_k = F(x_{k−1}, u) + w`, `z = h(x) + v`,
+//! with `F` one RK4 step `[spec fivebar, measurements and discretisation]`.
+//!
+//! Files: [`ekf`], [`ukf`] (both unscented forms), [`sigma_points`] (the unscented transform),
+//! [`repair`] (policies for covariances that are not positive definite), [`measurement`]
+//! (missing components, the shared gain), [`settings`], [`symmetric`] (symmetric-matrix
+//! helpers), [`run`] (the runner), [`fivebar`] (type aliases and the paper's settings).
+
+pub mod ekf;
+pub mod fivebar;
+pub mod measurement;
+pub mod repair;
+pub mod run;
+pub mod settings;
+pub mod sigma_points;
+pub mod symmetric;
+pub mod ukf;
+
+use nalgebra::{SMatrix, SVector};
+
+pub use ekf::ExtendedKalmanFilter;
+pub use measurement::UpdateReport;
+pub use repair::{Repair, RepairPolicy};
+pub use run::{FilterRun, run_filter};
+pub use settings::FilterSettings;
+pub use sigma_points::{Moments, UnscentedScaling};
+pub use ukf::{AugmentedUnscentedKalmanFilter, UnscentedKalmanFilter};
+
+use crate::error::Error;
+use crate::model::{Model, Outputs};
+
+/// What every filter holds: the current estimate and its diagnostics. Separate from [`Filter`]
+/// so that these accessors resolve on a concrete filter without naming the input size.
+pub trait Estimate<const NX: usize> {
+    /// The current state estimate (a posteriori after an update, a priori after a predict).
+    fn state(&self) -> &SVector<f64, NX>;
+
+    /// The current state covariance, symmetric.
+    fn covariance(&self) -> &SMatrix<f64, NX, NX>;
+
+    /// Counters of steps and repairs so far.
+    fn diagnostics(&self) -> &Diagnostics;
+
+    /// Replaces the estimate, e.g. to re-initialise from a measurement or restore a checkpoint.
+    /// The covariance must be finite and symmetric; it need not be positive definite (the repair
+    /// policy deals with that at the next step).
+    fn set_estimate(&mut self, state: &SVector<f64, NX>, covariance: &SMatrix<f64, NX, NX>) -> Result<(), Error>;
+}
+
+/// The steps every filter offers, so that one runner works with any filter and any model.
+///
+/// `NX` states, `NU` inputs, `NZ` measurements, as in [`Model`].
+pub trait Filter<const NX: usize, const NU: usize, const NZ: usize>: Estimate<NX> {
+    /// Time update over `time_step` seconds with `input` held constant.
+    ///
+    /// # Parameters
+    /// - `model`: the model whose RK4 map is propagated.
+    /// - `input`: the input `u` acting over the step (finite).
+    /// - `time_step`: length of the step in seconds (finite, > 0).
+    ///
+    /// # Errors
+    /// [`Error::Input`] for a bad argument, [`Error::Numerical`] for a non-finite result or a
+    /// factorisation that failed under [`RepairPolicy::Error`]; the filter is then unchanged.
+    fn predict<M: Model<NX, NU, NZ>>(
+        &mut self,
+        model: &M,
+        input: &SVector<f64, NU>,
+        time_step: f64,
+    ) -> Result<(), Error>;
+
+    /// Measurement update with `measurement`; NaN entries are missing components, and a
+    /// measurement with every component missing skips the update (counted in
+    /// [`Diagnostics::skipped_updates`]).
+    ///
+    /// # Errors
+    /// As [`Filter::predict`]; ±∞ in `measurement` is an [`Error::Input`].
+    fn update<M: Model<NX, NU, NZ>>(
+        &mut self,
+        model: &M,
+        measurement: &SVector<f64, NZ>,
+    ) -> Result<UpdateReport<NZ>, Error>;
+
+    /// Mean and covariance of the model's outputs `y = g(x, u)` under the current estimate,
+    /// for the input `input` acting at its time. The filter is not changed; a repair of the
+    /// state covariance needed for it is returned in [`Moments::repair`], not counted.
+    fn output_moments<M: Outputs<NX, NU, NY>, const NY: usize>(
+        &self,
+        model: &M,
+        input: &SVector<f64, NU>,
+    ) -> Result<Moments<NY>, Error>;
+}
+
+/// How often one kind of repair was made, and the largest of them.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RepairRecord {
+    /// Number of repairs.
+    pub count: u64,
+    /// Largest correction `‖M_repaired − M‖_F` (0 if none).
+    pub largest_correction: f64,
+}
+
+impl RepairRecord {
+    /// Counts `repair`, if there was one.
+    pub fn record(&mut self, repair: Option<Repair>) {
+        if let Some(repair) = repair {
+            self.count += 1;
+            self.largest_correction = self.largest_correction.max(repair.correction);
+        }
+    }
+}
+
+/// Counters a filter keeps so that no repair goes unreported `[spec fivebar, filter settings]`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Diagnostics {
+    /// Time updates made.
+    pub predictions: u64,
+    /// Measurement updates made (skipped ones not included).
+    pub updates: u64,
+    /// Measurement updates skipped because every component was missing.
+    pub skipped_updates: u64,
+    /// Repairs of the state covariance before drawing sigma points (unscented filters).
+    pub state_covariance: RepairRecord,
+    /// Repairs of the innovation covariance before computing the gain.
+    pub innovation_covariance: RepairRecord,
+    /// Repairs of the state covariance for output moments (counted by the runner, since
+    /// [`Filter::output_moments`] does not change the filter).
+    pub output_covariance: RepairRecord,
+}
+
+impl Diagnostics {
+    /// Total number of repairs of any kind.
+    pub fn repairs(&self) -> u64 {
+        self.state_covariance.count + self.innovation_covariance.count + self.output_covariance.count
+    }
+
+    /// Largest correction of any repair.
+    pub fn largest_correction(&self) -> f64 {
+        self.state_covariance
+            .largest_correction
+            .max(self.innovation_covariance.largest_correction)
+            .max(self.output_covariance.largest_correction)
+    }
+}
+
+/// Checks the arguments of a time update.
+pub(crate) fn check_prediction_arguments<const NU: usize>(
+    input: &SVector<f64, NU>,
+    time_step: f64,
+) -> Result<(), Error> {
+    if !(time_step.is_finite() && time_step > 0.0) {
+        return Err(Error::Input(format!("time step = {time_step}: must be a positive number")));
+    }
+    symmetric::require_finite_vector("input u", input)
+}
+
+/// Checks that a step's result is finite before it is committed.
+pub(crate) fn check_finite_result<const NX: usize>(
+    step: &str,
+    state: &SVector<f64, NX>,
+    covariance: &SMatrix<f64, NX, NX>,
+) -> Result<(), Error> {
+    if let Some((i, _, value)) = symmetric::first_non_finite(state) {
+        return Err(Error::Numerical(format!("{step} produced a non-finite state: entry {i} = {value}")));
+    }
+    if let Some((i, j, value)) = symmetric::first_non_finite(covariance) {
+        return Err(Error::Numerical(format!("{step} produced a non-finite covariance: entry ({i}, {j}) = {value}")));
+    }
+    Ok(())
+}

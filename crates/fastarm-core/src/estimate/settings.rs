@@ -1,0 +1,78 @@
+//! What every filter is configured with: initial estimate, noise covariances, repair policy.
+//! Validated once, when a filter is built; steps never re-check it.
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::error::Error;
+use crate::estimate::repair::RepairPolicy;
+use crate::estimate::symmetric::{Definiteness, require_finite_vector, square_root, validate_covariance};
+
+/// Settings shared by all filters, with additive noise in discrete time
+/// `x_k = F(x_{k−1}, u) + w`, `z_k = h(x_k) + v` `[spec fivebar, filter settings]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FilterSettings<const NX: usize, const NZ: usize> {
+    /// Initial state estimate x̂₀, at the time of the first measurement row.
+    pub initial_state: SVector<f64, NX>,
+    /// Initial state covariance P₀: symmetric positive definite.
+    pub initial_covariance: SMatrix<f64, NX, NX>,
+    /// Process noise covariance Q of `w` per filter step: symmetric positive semi-definite.
+    pub process_noise: SMatrix<f64, NX, NX>,
+    /// Measurement noise covariance R of `v`: symmetric positive definite.
+    pub measurement_noise: SMatrix<f64, NZ, NZ>,
+    /// What to do when a covariance cannot be factorised.
+    pub repair: RepairPolicy,
+}
+
+impl<const NX: usize, const NZ: usize> FilterSettings<NX, NZ> {
+    /// Settings with the default repair policy ([`RepairPolicy::jitter`]).
+    pub fn new(
+        initial_state: SVector<f64, NX>,
+        initial_covariance: SMatrix<f64, NX, NX>,
+        process_noise: SMatrix<f64, NX, NX>,
+        measurement_noise: SMatrix<f64, NZ, NZ>,
+    ) -> Self {
+        Self { initial_state, initial_covariance, process_noise, measurement_noise, repair: RepairPolicy::default() }
+    }
+
+    /// The same settings with another repair policy.
+    #[must_use]
+    pub fn with_repair(self, repair: RepairPolicy) -> Self {
+        Self { repair, ..self }
+    }
+}
+
+/// Settings after validation, with the factors the unscented filters reuse every step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct ValidatedSettings<const NX: usize, const NZ: usize> {
+    /// The settings, covariances symmetrised.
+    pub settings: FilterSettings<NX, NZ>,
+    /// `F Fᵀ = Q`.
+    pub process_noise_factor: SMatrix<f64, NX, NX>,
+    /// `F Fᵀ = R`.
+    pub measurement_noise_factor: SMatrix<f64, NZ, NZ>,
+}
+
+impl<const NX: usize, const NZ: usize> ValidatedSettings<NX, NZ> {
+    pub fn new(settings: &FilterSettings<NX, NZ>) -> Result<Self, Error> {
+        const { assert!(NX > 0 && NZ > 0, "a filter needs at least one state and one measurement") };
+        require_finite_vector("initial state x0", &settings.initial_state)?;
+        let initial_covariance =
+            validate_covariance("initial covariance P0", &settings.initial_covariance, Definiteness::Positive)?;
+        let process_noise =
+            validate_covariance("process noise covariance Q", &settings.process_noise, Definiteness::SemiPositive)?;
+        let measurement_noise =
+            validate_covariance("measurement noise covariance R", &settings.measurement_noise, Definiteness::Positive)?;
+        settings.repair.validate()?;
+        Ok(Self {
+            settings: FilterSettings {
+                initial_state: settings.initial_state,
+                initial_covariance,
+                process_noise,
+                measurement_noise,
+                repair: settings.repair,
+            },
+            process_noise_factor: square_root(&process_noise),
+            measurement_noise_factor: square_root(&measurement_noise),
+        })
+    }
+}

@@ -1,0 +1,516 @@
+//! The scaled unscented Kalman filter `[E 4]` in two forms:
+//! - [`UnscentedKalmanFilter`], additive noise, `L = NX`: Q is added to the propagated
+//!   covariance and the sigma points are drawn again from `(x̂⁻, P⁻)` before the update, as
+//!   FilterPy does;
+//! - [`AugmentedUnscentedKalmanFilter`], the paper's form `[E (4.5)-(4.9)]`: the state is
+//!   augmented with the process and measurement noise, `L = NX + NX + NZ`, and one sigma set
+//!   serves both the time and the measurement update.
+//!
+//! Stable Rust cannot write `2 NX + 1` in a type, so the sigma-point count `S` (and the
+//! augmented dimension `L`) are extra const parameters, checked at compile time when a filter
+//! is built; the five-bar cases have aliases in [`crate::estimate::fivebar`].
+//!
+//! Both stay numerically healthy at α = 0.001 (centre weight ≈ −10⁶): sums are taken relative
+//! to the propagated centre point (see [`crate::estimate::sigma_points`]), every covariance is
+//! symmetrised when computed, and a failed factorisation goes to the [`RepairPolicy`] and is
+//! counted in [`Diagnostics`].
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::error::Error;
+use crate::estimate::measurement::{MeasurementMask, UpdateReport, correction};
+use crate::estimate::repair::{Repair, RepairPolicy, factorise};
+use crate::estimate::settings::{FilterSettings, ValidatedSettings};
+use crate::estimate::sigma_points::{CentredPoints, Moments, SigmaWeights, UnscentedScaling, draw, transform};
+use crate::estimate::symmetric::{require_finite_and_symmetric, require_finite_vector, symmetrise};
+use crate::estimate::{Diagnostics, Estimate, Filter, check_finite_result, check_prediction_arguments};
+use crate::integrate::discrete_step;
+use crate::model::{Model, Outputs};
+
+/// Sigma points of `(x̂, P)` and the repair of `P` they needed.
+fn state_sigma_points<const NX: usize, const S: usize>(
+    state: &SVector<f64, NX>,
+    covariance: &SMatrix<f64, NX, NX>,
+    weights: &SigmaWeights,
+    repair: &RepairPolicy,
+) -> Result<(SMatrix<f64, NX, S>, Option<Repair>), Error> {
+    // [E (4.1)]
+    let factorisation = factorise(covariance, repair, "state covariance P")?;
+    Ok((draw::<NX, S>(state, &factorisation.lower(), weights), factorisation.repair))
+}
+
+/// Output moments `[E (4.2)-(4.3)]` from the state parts of a sigma set.
+fn output_moments_of<O, const NX: usize, const NU: usize, const NY: usize, const S: usize>(
+    model: &O,
+    input: &SVector<f64, NU>,
+    states: &SMatrix<f64, NX, S>,
+    weights: &SigmaWeights,
+    repair: Option<Repair>,
+) -> Result<Moments<NY>, Error>
+where
+    O: Outputs<NX, NU, NY>,
+{
+    let outputs = CentredPoints::new(&transform(states, |x| model.outputs(x, input)), weights);
+    let (mean, covariance) = (outputs.mean(), outputs.covariance(weights));
+    check_finite_result("UKF output moments", &mean, &covariance)?;
+    Ok(Moments { mean, covariance, repair })
+}
+
+/// The measurement update shared by both forms `[E (4.8)]`, from the state points `states`
+/// and measurement points `measurements` of one sigma set. `added_noise` is R (additive form,
+/// missing rows and columns made identity) or the identity on missing rows only (augmented
+/// form, whose points already carry R).
+#[allow(clippy::too_many_arguments)]
+fn unscented_update<const NX: usize, const NZ: usize, const S: usize>(
+    state: &SVector<f64, NX>,
+    covariance: &SMatrix<f64, NX, NX>,
+    states: &SMatrix<f64, NX, S>,
+    measurements: &SMatrix<f64, NZ, S>,
+    measurement: &SVector<f64, NZ>,
+    mask: &MeasurementMask<NZ>,
+    added_noise: &SMatrix<f64, NZ, NZ>,
+    weights: &SigmaWeights,
+    repair: &RepairPolicy,
+) -> Result<UnscentedCorrection<NX, NZ>, Error> {
+    let state_points = CentredPoints::new(states, weights);
+    let mut measurement_points = CentredPoints::new(measurements, weights);
+    // [E (4.7)]: ẑ⁻ = Σ W^m Z_i.
+    let mut innovation = measurement - measurement_points.mean();
+    mask.zero_missing(&mut innovation);
+    mask.zero_missing_rows(&mut measurement_points.deviations);
+    mask.zero_missing(&mut measurement_points.offset);
+    // [E (4.8)]
+    let innovation_covariance = symmetrise(&(measurement_points.covariance(weights) + added_noise));
+    let cross = state_points.cross_covariance(&measurement_points, weights);
+    let gain = correction(&cross, &innovation_covariance, &innovation, repair)?;
+    let k = gain.gain;
+    // [E (4.8)]
+    let new_state = state + k * innovation;
+    let new_covariance = symmetrise(&(covariance - k * gain.innovation_covariance * k.transpose()));
+    check_finite_result("UKF update", &new_state, &new_covariance)?;
+    let report = UpdateReport {
+        innovation: mask.report_vector(&innovation),
+        innovation_covariance: mask.report_matrix(&gain.innovation_covariance),
+        normalised_innovation_squared: gain.normalised_innovation_squared,
+        rows_used: mask.rows,
+    };
+    Ok(UnscentedCorrection { state: new_state, covariance: new_covariance, report, repair: gain.repair })
+}
+
+/// The result of [`unscented_update`], not yet committed.
+struct UnscentedCorrection<const NX: usize, const NZ: usize> {
+    state: SVector<f64, NX>,
+    covariance: SMatrix<f64, NX, NX>,
+    report: UpdateReport<NZ>,
+    repair: Option<Repair>,
+}
+
+/// Additive-noise unscented Kalman filter of `NX` states and `NZ` measurements with
+/// `S = 2 NX + 1` sigma points.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UnscentedKalmanFilter<const NX: usize, const NZ: usize, const S: usize> {
+    settings: ValidatedSettings<NX, NZ>,
+    scaling: UnscentedScaling,
+    weights: SigmaWeights,
+    state: SVector<f64, NX>,
+    covariance: SMatrix<f64, NX, NX>,
+    diagnostics: Diagnostics,
+}
+
+impl<const NX: usize, const NZ: usize, const S: usize> UnscentedKalmanFilter<NX, NZ, S> {
+    const SIZES_AGREE: () = assert!(S == 2 * NX + 1, "the additive UKF has S = 2 NX + 1 sigma points");
+
+    /// A filter at `(x̂₀, P₀)` of `settings` with the scaling `scaling`, both validated here
+    /// once.
+    ///
+    /// # Errors
+    /// [`Error::Input`] naming the quantity, the index and the value (see
+    /// [`crate::estimate::ExtendedKalmanFilter::new`]), or an invalid α, β, κ.
+    pub fn new(settings: FilterSettings<NX, NZ>, scaling: UnscentedScaling) -> Result<Self, Error> {
+        let () = Self::SIZES_AGREE;
+        let settings = ValidatedSettings::new(&settings)?;
+        let weights = scaling.weights(NX)?;
+        Ok(Self {
+            state: settings.settings.initial_state,
+            covariance: settings.settings.initial_covariance,
+            settings,
+            scaling,
+            weights,
+            diagnostics: Diagnostics::default(),
+        })
+    }
+
+    /// The validated settings (covariances symmetrised).
+    pub fn settings(&self) -> &FilterSettings<NX, NZ> {
+        &self.settings.settings
+    }
+
+    /// The scaling α, β, κ.
+    pub fn scaling(&self) -> &UnscentedScaling {
+        &self.scaling
+    }
+
+    /// The weights for `L = NX`.
+    pub fn weights(&self) -> &SigmaWeights {
+        &self.weights
+    }
+}
+
+impl<const NX: usize, const NU: usize, const NZ: usize, const S: usize> Filter<NX, NU, NZ>
+    for UnscentedKalmanFilter<NX, NZ, S>
+{
+    /// Time update.
+    ///
+    /// # Equations
+    /// ```text
+    /// χ_{k−1}  = [x̂, x̂ + γ √P, x̂ − γ √P]                 [E (4.1)], L = NX
+    /// χ_i⁻     = F(χ_{i,k−1}, u)                         [E (4.2)]
+    /// x̂⁻       = Σ W^m_i χ_i⁻                             [E (4.3)], relative to χ_0⁻
+    /// P⁻       = Σ W^c_i (χ_i⁻ − x̂⁻)(χ_i⁻ − x̂⁻)ᵀ + Q      [E (4.3)], additive noise
+    /// ```
+    fn predict<M: Model<NX, NU, NZ>>(
+        &mut self,
+        model: &M,
+        input: &SVector<f64, NU>,
+        time_step: f64,
+    ) -> Result<(), Error> {
+        check_prediction_arguments(input, time_step)?;
+        let mut diagnostics = self.diagnostics;
+        let (points, repair) =
+            state_sigma_points::<NX, S>(&self.state, &self.covariance, &self.weights, &self.settings.settings.repair)?;
+        diagnostics.state_covariance.record(repair);
+        // [E (4.2)]
+        let propagated = CentredPoints::new(
+            &transform(&points, |x| discrete_step::<M, f64, NX, NU, NZ>(model, x, input, time_step)),
+            &self.weights,
+        );
+        // [E (4.3)]
+        let state = propagated.mean();
+        let covariance = symmetrise(&(propagated.covariance(&self.weights) + self.settings.settings.process_noise));
+        check_finite_result("UKF prediction", &state, &covariance)?;
+        diagnostics.predictions += 1;
+        self.state = state;
+        self.covariance = covariance;
+        self.diagnostics = diagnostics;
+        Ok(())
+    }
+
+    /// Measurement update, from sigma points drawn again from `(x̂⁻, P⁻)`.
+    ///
+    /// # Equations
+    /// ```text
+    /// χ       = [x̂⁻, x̂⁻ + γ √P⁻, x̂⁻ − γ √P⁻]                  [E (4.1)]
+    /// Z_i     = h(χ_i)                                        [E (4.7)]
+    /// ẑ⁻      = Σ W^m_i Z_i                                    [E (4.7)]
+    /// P_zz    = Σ W^c_i (Z_i − ẑ⁻)(Z_i − ẑ⁻)ᵀ + R'               [E (4.8)], additive noise
+    /// P_xz    = Σ W^c_i (χ_i − x̂⁻)(Z_i − ẑ⁻)ᵀ                    [E (4.8)]
+    /// K       = P_xz P_zz⁻¹                                    [E (4.8)]
+    /// x̂       = x̂⁻ + K (z − ẑ⁻)                                [E (4.8)]
+    /// P       = P⁻ − K P_zz Kᵀ                                 [E (4.8)]
+    /// ```
+    /// Missing components: rows of `Z_i − ẑ⁻` and of the innovation zeroed, R' = R with
+    /// identity rows and columns for them ([`crate::estimate::measurement`]).
+    fn update<M: Model<NX, NU, NZ>>(
+        &mut self,
+        model: &M,
+        measurement: &SVector<f64, NZ>,
+    ) -> Result<UpdateReport<NZ>, Error> {
+        let mask = MeasurementMask::of(measurement)?;
+        if mask.rows == 0 {
+            self.diagnostics.skipped_updates += 1;
+            return Ok(UpdateReport::skipped());
+        }
+        let mut diagnostics = self.diagnostics;
+        let repair_policy = self.settings.settings.repair;
+        let (points, repair) =
+            state_sigma_points::<NX, S>(&self.state, &self.covariance, &self.weights, &repair_policy)?;
+        diagnostics.state_covariance.record(repair);
+        // [E (4.7)]
+        let measurements = transform(&points, |x| model.measure(x));
+        let noise = mask.masked_noise(&self.settings.settings.measurement_noise);
+        let UnscentedCorrection { state, covariance, report, repair } = unscented_update(
+            &self.state,
+            &self.covariance,
+            &points,
+            &measurements,
+            measurement,
+            &mask,
+            &noise,
+            &self.weights,
+            &repair_policy,
+        )?;
+        diagnostics.innovation_covariance.record(repair);
+        diagnostics.updates += 1;
+        self.state = state;
+        self.covariance = covariance;
+        self.diagnostics = diagnostics;
+        Ok(report)
+    }
+
+    /// Output moments through sigma points of the current estimate.
+    ///
+    /// # Equations
+    /// ```text
+    /// Y_i = g(χ_i, u),  ȳ = Σ W^m_i Y_i,  P_y = Σ W^c_i (Y_i − ȳ)(Y_i − ȳ)ᵀ   [E (4.1)-(4.3)]
+    /// ```
+    fn output_moments<O: Outputs<NX, NU, NY>, const NY: usize>(
+        &self,
+        model: &O,
+        input: &SVector<f64, NU>,
+    ) -> Result<Moments<NY>, Error> {
+        require_finite_vector("input u", input)?;
+        let (points, repair) =
+            state_sigma_points::<NX, S>(&self.state, &self.covariance, &self.weights, &self.settings.settings.repair)?;
+        output_moments_of(model, input, &points, &self.weights, repair)
+    }
+}
+
+impl<const NX: usize, const NZ: usize, const S: usize> Estimate<NX> for UnscentedKalmanFilter<NX, NZ, S> {
+    fn state(&self) -> &SVector<f64, NX> {
+        &self.state
+    }
+
+    fn covariance(&self) -> &SMatrix<f64, NX, NX> {
+        &self.covariance
+    }
+
+    fn diagnostics(&self) -> &Diagnostics {
+        &self.diagnostics
+    }
+
+    fn set_estimate(&mut self, state: &SVector<f64, NX>, covariance: &SMatrix<f64, NX, NX>) -> Result<(), Error> {
+        require_finite_vector("state estimate", state)?;
+        require_finite_and_symmetric("state covariance", covariance)?;
+        self.state = *state;
+        self.covariance = symmetrise(covariance);
+        Ok(())
+    }
+}
+
+/// The propagated sigma points a time update leaves for the measurement update of the
+/// augmented form `[E (4.7)]`: their state parts `χ^x_{k|k−1}` and the measurement-noise
+/// parts `χ^v_{k−1}` of the same sigma set.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct PriorSigmaPoints<const NX: usize, const NZ: usize, const S: usize> {
+    states: SMatrix<f64, NX, S>,
+    measurement_noise: SMatrix<f64, NZ, S>,
+}
+
+/// Augmented unscented Kalman filter `[E (4.5)-(4.9)]` of `NX` states and `NZ` measurements,
+/// augmented dimension `L = 2 NX + NZ` and `S = 2 L + 1` sigma points.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AugmentedUnscentedKalmanFilter<const NX: usize, const NZ: usize, const L: usize, const S: usize> {
+    settings: ValidatedSettings<NX, NZ>,
+    scaling: UnscentedScaling,
+    weights: SigmaWeights,
+    state: SVector<f64, NX>,
+    covariance: SMatrix<f64, NX, NX>,
+    diagnostics: Diagnostics,
+    prior: Option<PriorSigmaPoints<NX, NZ, S>>,
+}
+
+impl<const NX: usize, const NZ: usize, const L: usize, const S: usize> AugmentedUnscentedKalmanFilter<NX, NZ, L, S> {
+    const SIZES_AGREE: () =
+        assert!(L == 2 * NX + NZ && S == 2 * L + 1, "the augmented UKF has L = 2 NX + NZ and S = 2 L + 1 sigma points");
+
+    /// A filter at `(x̂₀, P₀)` of `settings` with the scaling `scaling`, validated here once;
+    /// the augmented initial estimate is `x̂₀^a = (x̂₀, 0, 0)`, `P₀^a = blockdiag(P₀, Q, R)`
+    /// `[E (4.5)]`.
+    ///
+    /// # Errors
+    /// As [`UnscentedKalmanFilter::new`]; κ is checked against `L`.
+    pub fn new(settings: FilterSettings<NX, NZ>, scaling: UnscentedScaling) -> Result<Self, Error> {
+        let () = Self::SIZES_AGREE;
+        let settings = ValidatedSettings::new(&settings)?;
+        let weights = scaling.weights(L)?;
+        Ok(Self {
+            state: settings.settings.initial_state,
+            covariance: settings.settings.initial_covariance,
+            settings,
+            scaling,
+            weights,
+            diagnostics: Diagnostics::default(),
+            prior: None,
+        })
+    }
+
+    /// The validated settings (covariances symmetrised).
+    pub fn settings(&self) -> &FilterSettings<NX, NZ> {
+        &self.settings.settings
+    }
+
+    /// The scaling α, β, κ.
+    pub fn scaling(&self) -> &UnscentedScaling {
+        &self.scaling
+    }
+
+    /// The weights for the augmented dimension `L`.
+    pub fn weights(&self) -> &SigmaWeights {
+        &self.weights
+    }
+
+    /// Augmented sigma points `[E (4.5), (4.6), (4.9)]` of `x̂^a = (x̂, 0, 0)`,
+    /// `P^a = blockdiag(P, Q, R)`; with `process_noise` false the Q block is zero (an update
+    /// with no time update before it has no process noise to carry).
+    fn augmented_sigma_points(&self, process_noise: bool) -> Result<(SMatrix<f64, L, S>, Option<Repair>), Error> {
+        let factorisation = factorise(&self.covariance, &self.settings.settings.repair, "state covariance P")?;
+        // √(blockdiag(P, Q, R)) = blockdiag(√P, √Q, √R).
+        let mut factor = SMatrix::<f64, L, L>::zeros();
+        factor.fixed_view_mut::<NX, NX>(0, 0).copy_from(&factorisation.lower());
+        if process_noise {
+            factor.fixed_view_mut::<NX, NX>(NX, NX).copy_from(&self.settings.process_noise_factor);
+        }
+        factor.fixed_view_mut::<NZ, NZ>(2 * NX, 2 * NX).copy_from(&self.settings.measurement_noise_factor);
+        let mut mean = SVector::<f64, L>::zeros();
+        mean.fixed_rows_mut::<NX>(0).copy_from(&self.state);
+        // [E (4.6)]
+        Ok((draw::<L, S>(&mean, &factor, &self.weights), factorisation.repair))
+    }
+}
+
+impl<const NX: usize, const NU: usize, const NZ: usize, const L: usize, const S: usize> Filter<NX, NU, NZ>
+    for AugmentedUnscentedKalmanFilter<NX, NZ, L, S>
+{
+    /// Time update; keeps the propagated sigma points for the measurement update.
+    ///
+    /// # Equations
+    /// ```text
+    /// χ^a_{k−1}   = [x̂^a, x̂^a + γ √P^a, x̂^a − γ √P^a]            [E (4.6)], x̂^a = (x̂, 0, 0),
+    ///                                                            P^a = blockdiag(P, Q, R) [E (4.5)]
+    /// χ^x_{k|k−1} = F(χ^x_{k−1}, u) + χ^w_{k−1}                   [E (4.7)], additive noise
+    /// x̂⁻          = Σ W^m_i χ^x_{i,k|k−1}                         [E (4.7)]
+    /// P⁻          = Σ W^c_i (χ^x_i − x̂⁻)(χ^x_i − x̂⁻)ᵀ               [E (4.7)], Q enters through χ^w
+    /// ```
+    fn predict<M: Model<NX, NU, NZ>>(
+        &mut self,
+        model: &M,
+        input: &SVector<f64, NU>,
+        time_step: f64,
+    ) -> Result<(), Error> {
+        check_prediction_arguments(input, time_step)?;
+        let mut diagnostics = self.diagnostics;
+        let (points, repair) = self.augmented_sigma_points(true)?;
+        diagnostics.state_covariance.record(repair);
+        let mut states = SMatrix::<f64, NX, S>::zeros();
+        for i in 0..S {
+            let column = points.column(i);
+            let x: SVector<f64, NX> = column.fixed_rows::<NX>(0).into_owned();
+            // [E (4.7)]
+            let propagated =
+                discrete_step::<M, f64, NX, NU, NZ>(model, &x, input, time_step) + column.fixed_rows::<NX>(NX);
+            states.set_column(i, &propagated);
+        }
+        let centred = CentredPoints::new(&states, &self.weights);
+        // [E (4.7)]
+        let state = centred.mean();
+        let covariance = centred.covariance(&self.weights);
+        check_finite_result("augmented UKF prediction", &state, &covariance)?;
+        diagnostics.predictions += 1;
+        self.prior = Some(PriorSigmaPoints { states, measurement_noise: points.fixed_rows::<NZ>(2 * NX).into_owned() });
+        self.state = state;
+        self.covariance = covariance;
+        self.diagnostics = diagnostics;
+        Ok(())
+    }
+
+    /// Measurement update from the sigma points of the preceding time update (or, with none
+    /// before it, from sigma points of the current estimate without process noise).
+    ///
+    /// # Equations
+    /// ```text
+    /// Z_i   = h(χ^x_{i,k|k−1}) + χ^v_{i,k−1}                    [E (4.7)], additive noise
+    /// ẑ⁻    = Σ W^m_i Z_i                                      [E (4.7)]
+    /// P_zz  = Σ W^c_i (Z_i − ẑ⁻)(Z_i − ẑ⁻)ᵀ                       [E (4.8)], R enters through χ^v
+    /// P_xz  = Σ W^c_i (χ^x_i − x̂⁻)(Z_i − ẑ⁻)ᵀ                    [E (4.8)]
+    /// K     = P_xz P_zz⁻¹,  x̂ = x̂⁻ + K (z − ẑ⁻),  P = P⁻ − K P_zz Kᵀ   [E (4.8)]
+    /// ```
+    /// Missing components: rows of `Z_i − ẑ⁻` and of the innovation zeroed, and the identity
+    /// added to `P_zz` in their rows.
+    fn update<M: Model<NX, NU, NZ>>(
+        &mut self,
+        model: &M,
+        measurement: &SVector<f64, NZ>,
+    ) -> Result<UpdateReport<NZ>, Error> {
+        let mask = MeasurementMask::of(measurement)?;
+        if mask.rows == 0 {
+            self.diagnostics.skipped_updates += 1;
+            self.prior = None;
+            return Ok(UpdateReport::skipped());
+        }
+        let mut diagnostics = self.diagnostics;
+        let prior = match self.prior {
+            Some(prior) => prior,
+            None => {
+                let (points, repair) = self.augmented_sigma_points(false)?;
+                diagnostics.state_covariance.record(repair);
+                PriorSigmaPoints {
+                    states: points.fixed_rows::<NX>(0).into_owned(),
+                    measurement_noise: points.fixed_rows::<NZ>(2 * NX).into_owned(),
+                }
+            }
+        };
+        // [E (4.7)]
+        let measurements = transform(&prior.states, |x| model.measure(x)) + prior.measurement_noise;
+        let UnscentedCorrection { state, covariance, report, repair } = unscented_update(
+            &self.state,
+            &self.covariance,
+            &prior.states,
+            &measurements,
+            measurement,
+            &mask,
+            &mask.missing_identity(),
+            &self.weights,
+            &self.settings.settings.repair,
+        )?;
+        diagnostics.innovation_covariance.record(repair);
+        diagnostics.updates += 1;
+        self.prior = None;
+        self.state = state;
+        self.covariance = covariance;
+        self.diagnostics = diagnostics;
+        Ok(report)
+    }
+
+    /// Output moments through the state parts of the augmented sigma points of the current
+    /// estimate (the set the next time update would draw, weights for dimension `L`).
+    ///
+    /// # Equations
+    /// ```text
+    /// Y_i = g(χ^x_i, u),  ȳ = Σ W^m_i Y_i,  P_y = Σ W^c_i (Y_i − ȳ)(Y_i − ȳ)ᵀ   [E (4.1)-(4.3)]
+    /// ```
+    fn output_moments<O: Outputs<NX, NU, NY>, const NY: usize>(
+        &self,
+        model: &O,
+        input: &SVector<f64, NU>,
+    ) -> Result<Moments<NY>, Error> {
+        require_finite_vector("input u", input)?;
+        let (points, repair) = self.augmented_sigma_points(false)?;
+        let states: SMatrix<f64, NX, S> = points.fixed_rows::<NX>(0).into_owned();
+        output_moments_of(model, input, &states, &self.weights, repair)
+    }
+}
+
+impl<const NX: usize, const NZ: usize, const L: usize, const S: usize> Estimate<NX>
+    for AugmentedUnscentedKalmanFilter<NX, NZ, L, S>
+{
+    fn state(&self) -> &SVector<f64, NX> {
+        &self.state
+    }
+
+    fn covariance(&self) -> &SMatrix<f64, NX, NX> {
+        &self.covariance
+    }
+
+    fn diagnostics(&self) -> &Diagnostics {
+        &self.diagnostics
+    }
+
+    fn set_estimate(&mut self, state: &SVector<f64, NX>, covariance: &SMatrix<f64, NX, NX>) -> Result<(), Error> {
+        require_finite_vector("state estimate", state)?;
+        require_finite_and_symmetric("state covariance", covariance)?;
+        self.state = *state;
+        self.covariance = symmetrise(covariance);
+        self.prior = None;
+        Ok(())
+    }
+}

@@ -1,0 +1,415 @@
+//! On a linear model every filter must equal the Kalman filter written out here in closed
+//! form: the RK4 map of `x' = A x + B u` is exactly `Φ x + Γ u` with the fourth-order Taylor
+//! polynomials below, its Jacobian is Φ, and the unscented transform of a linear map is exact.
+
+use fastarm_core::estimate::{
+    AugmentedUnscentedKalmanFilter, Estimate, ExtendedKalmanFilter, Filter, FilterSettings, UnscentedKalmanFilter,
+    UnscentedScaling, run_filter,
+};
+use fastarm_core::{Model, Outputs, Quantity, Real};
+use nalgebra::{SMatrix, SVector, matrix, vector};
+
+const TOLERANCE: f64 = 1e-9;
+
+/// Two coupled damped oscillators, the first forced; positions measured.
+struct Linear;
+
+fn a() -> SMatrix<f64, 4, 4> {
+    matrix![
+        0.0, 1.0, 0.0, 0.0;
+        -4.0, -0.3, 1.0, 0.0;
+        0.0, 0.0, 0.0, 1.0;
+        0.5, 0.0, -9.0, -0.2
+    ]
+}
+
+fn b() -> SVector<f64, 4> {
+    vector![0.0, 1.0, 0.0, 0.5]
+}
+
+fn h() -> SMatrix<f64, 2, 4> {
+    matrix![
+        1.0, 0.0, 0.0, 0.0;
+        0.0, 0.0, 1.0, 0.0
+    ]
+}
+
+fn c() -> SMatrix<f64, 3, 4> {
+    matrix![
+        1.0, 0.0, 1.0, 0.0;
+        0.0, 1.0, 0.0, -1.0;
+        0.5, 0.0, 0.0, 2.0
+    ]
+}
+
+const fn quantity(name: &'static str) -> Quantity {
+    Quantity { name, unit: "1", description: "test quantity" }
+}
+
+impl Model<4, 1, 2> for Linear {
+    const NAME: &'static str = "linear-test";
+    const STATES: [Quantity; 4] = [quantity("x1"), quantity("x2"), quantity("x3"), quantity("x4")];
+    const INPUTS: [Quantity; 1] = [quantity("u")];
+    const MEASUREMENTS: [Quantity; 2] = [quantity("z1"), quantity("z2")];
+
+    fn dynamics<T: Real>(&self, x: &SVector<T, 4>, u: &SVector<f64, 1>) -> SVector<T, 4> {
+        let (a, b) = (a(), b());
+        SVector::from_fn(|i, _| (0..4).fold(T::from(b[i] * u[0]), |sum, j| sum + x[j] * a[(i, j)]))
+    }
+
+    fn measure<T: Real>(&self, x: &SVector<T, 4>) -> SVector<T, 2> {
+        let h = h();
+        SVector::from_fn(|i, _| (0..4).fold(T::from(0.0), |sum, j| sum + x[j] * h[(i, j)]))
+    }
+}
+
+impl Outputs<4, 1, 3> for Linear {
+    const OUTPUTS: [Quantity; 3] = [quantity("y1"), quantity("y2"), quantity("y3")];
+
+    fn outputs<T: Real>(&self, x: &SVector<T, 4>, _u: &SVector<f64, 1>) -> SVector<T, 3> {
+        let c = c();
+        SVector::from_fn(|i, _| (0..4).fold(T::from(0.0), |sum, j| sum + x[j] * c[(i, j)]))
+    }
+}
+
+/// Closed-form Kalman filter on the reduced measurement.
+#[derive(Clone)]
+struct KalmanFilter {
+    x: SVector<f64, 4>,
+    p: SMatrix<f64, 4, 4>,
+    q: SMatrix<f64, 4, 4>,
+    r: SMatrix<f64, 2, 2>,
+}
+
+struct KalmanUpdate {
+    innovation: Vec<f64>,
+    innovation_covariance: Vec<Vec<f64>>,
+    nis: f64,
+}
+
+impl KalmanFilter {
+    fn predict(&mut self, u: f64, dt: f64) {
+        let ha = a() * dt;
+        let i = SMatrix::<f64, 4, 4>::identity();
+        let ha2 = ha * ha;
+        let ha3 = ha2 * ha;
+        let phi = i + ha + ha2 / 2.0 + ha3 / 6.0 + ha3 * ha / 24.0;
+        let gamma = (i + ha / 2.0 + ha2 / 6.0 + ha3 / 24.0) * b() * dt;
+        self.x = phi * self.x + gamma * u;
+        self.p = phi * self.p * phi.transpose() + self.q;
+    }
+
+    /// Update with the rows of `z` that are not NaN, by explicit reduction and inversion.
+    fn update(&mut self, z: &SVector<f64, 2>) -> Option<KalmanUpdate> {
+        let rows: Vec<usize> = (0..2).filter(|&i| !z[i].is_nan()).collect();
+        if rows.is_empty() {
+            return None;
+        }
+        let m = rows.len();
+        let h = h();
+        let hr = nalgebra::DMatrix::from_fn(m, 4, |i, j| h[(rows[i], j)]);
+        let rr = nalgebra::DMatrix::from_fn(m, m, |i, j| self.r[(rows[i], rows[j])]);
+        let zr = nalgebra::DVector::from_fn(m, |i, _| z[rows[i]]);
+        let p = nalgebra::DMatrix::from_column_slice(4, 4, self.p.as_slice());
+        let x = nalgebra::DVector::from_column_slice(self.x.as_slice());
+        let s = &hr * &p * hr.transpose() + rr;
+        let s_inv = s.clone().try_inverse().unwrap();
+        let k = &p * hr.transpose() * &s_inv;
+        let nu = zr - &hr * &x;
+        let x_new = x + &k * &nu;
+        let p_new = (nalgebra::DMatrix::identity(4, 4) - &k * &hr) * p;
+        self.x = SVector::from_column_slice(x_new.as_slice());
+        self.p = SMatrix::from_column_slice(p_new.as_slice());
+        Some(KalmanUpdate {
+            innovation: nu.iter().copied().collect(),
+            innovation_covariance: (0..m).map(|i| (0..m).map(|j| s[(i, j)]).collect()).collect(),
+            nis: (nu.transpose() * s_inv * &nu)[(0, 0)],
+        })
+    }
+}
+
+fn settings() -> FilterSettings<4, 2> {
+    let l = matrix![
+        0.5, 0.0, 0.0, 0.0;
+        0.1, 0.8, 0.0, 0.0;
+        -0.2, 0.05, 0.3, 0.0;
+        0.0, 0.3, -0.1, 0.6
+    ];
+    let lq = matrix![
+        0.05, 0.0, 0.0, 0.0;
+        0.01, 0.2, 0.0, 0.0;
+        0.0, 0.02, 0.04, 0.0;
+        0.0, 0.0, 0.05, 0.3
+    ];
+    FilterSettings::new(
+        vector![0.3, -0.2, 0.1, 0.4],
+        l * l.transpose(),
+        lq * lq.transpose(),
+        matrix![0.04, 0.01; 0.01, 0.09],
+    )
+}
+
+fn reference() -> KalmanFilter {
+    let s = settings();
+    KalmanFilter { x: s.initial_state, p: s.initial_covariance, q: s.process_noise, r: s.measurement_noise }
+}
+
+/// Inputs, periods and measurements; row 3 misses z2, row 5 misses z1, row 6 misses both.
+fn steps() -> Vec<(f64, f64, SVector<f64, 2>)> {
+    let nan = f64::NAN;
+    vec![
+        (1.0, 0.02, vector![0.31, 0.12]),
+        (0.5, 0.03, vector![0.29, 0.08]),
+        (-1.0, 0.01, vector![0.35, 0.15]),
+        (0.0, 0.05, vector![0.25, nan]),
+        (2.0, 0.02, vector![0.20, 0.05]),
+        (1.5, 0.04, vector![nan, 0.02]),
+        (1.0, 0.02, vector![nan, nan]),
+        (-0.5, 0.03, vector![0.10, -0.05]),
+        (0.3, 0.02, vector![0.12, -0.02]),
+    ]
+}
+
+fn largest_difference<const R: usize, const C: usize>(a: &SMatrix<f64, R, C>, b: &SMatrix<f64, R, C>) -> f64 {
+    (a - b).abs().max()
+}
+
+/// Runs `filter` and the closed-form Kalman filter side by side; returns the largest deviation
+/// of any compared quantity.
+fn deviation_from_kalman<F: Filter<4, 1, 2>>(filter: &mut F) -> f64 {
+    let mut reference = reference();
+    let mut worst: f64 = 0.0;
+    let check = |worst: &mut f64, value: f64, what: &str, step: usize| {
+        assert!(value <= TOLERANCE, "{what} at step {step} deviates by {value:e}");
+        *worst = worst.max(value);
+    };
+    for (step, (u, dt, z)) in steps().into_iter().enumerate() {
+        filter.predict(&Linear, &vector![u], dt).unwrap();
+        reference.predict(u, dt);
+        check(&mut worst, largest_difference(filter.state(), &reference.x), "predicted state", step);
+        check(&mut worst, largest_difference(filter.covariance(), &reference.p), "predicted covariance", step);
+
+        let report = filter.update(&Linear, &z).unwrap();
+        let expected = reference.update(&z);
+        check(&mut worst, largest_difference(filter.state(), &reference.x), "updated state", step);
+        check(&mut worst, largest_difference(filter.covariance(), &reference.p), "updated covariance", step);
+        match expected {
+            None => {
+                assert!(report.is_skipped() && report.innovation.iter().all(|v| v.is_nan()), "step {step}");
+                assert!(report.normalised_innovation_squared.is_nan());
+            }
+            Some(expected) => {
+                let rows: Vec<usize> = (0..2).filter(|&i| !z[i].is_nan()).collect();
+                assert_eq!(report.rows_used, rows.len());
+                for (a, &i) in rows.iter().enumerate() {
+                    check(&mut worst, (report.innovation[i] - expected.innovation[a]).abs(), "innovation", step);
+                    for (b, &j) in rows.iter().enumerate() {
+                        let s = report.innovation_covariance[(i, j)];
+                        check(
+                            &mut worst,
+                            (s - expected.innovation_covariance[a][b]).abs(),
+                            "innovation covariance",
+                            step,
+                        );
+                    }
+                }
+                for i in (0..2).filter(|&i| z[i].is_nan()) {
+                    assert!(report.innovation[i].is_nan(), "missing innovation {i} must be NaN");
+                    assert!(report.innovation_covariance[(i, i)].is_nan());
+                }
+                check(&mut worst, (report.normalised_innovation_squared - expected.nis).abs(), "NIS", step);
+            }
+        }
+    }
+    let moments = filter.output_moments::<Linear, 3>(&Linear, &vector![0.0]).unwrap();
+    check(&mut worst, largest_difference(&moments.mean, &(c() * reference.x)), "output mean", 99);
+    check(
+        &mut worst,
+        largest_difference(&moments.covariance, &(c() * reference.p * c().transpose())),
+        "output covariance",
+        99,
+    );
+    assert_eq!(filter.diagnostics().skipped_updates, 1);
+    assert_eq!(filter.diagnostics().updates, steps().len() as u64 - 1);
+    assert_eq!(filter.diagnostics().repairs(), 0);
+    worst
+}
+
+const SCALINGS: [UnscentedScaling; 4] = [
+    UnscentedScaling::PAPER,
+    UnscentedScaling { alpha: 0.5, beta: 2.0, kappa: 0.0 },
+    UnscentedScaling { alpha: 1.0, beta: 0.0, kappa: 1.0 },
+    UnscentedScaling { alpha: 1.0, beta: 2.0, kappa: -1.0 },
+];
+
+#[test]
+fn extended_kalman_filter_equals_the_closed_form_kalman_filter() {
+    let worst = deviation_from_kalman(&mut ExtendedKalmanFilter::new(settings()).unwrap());
+    println!("EKF: largest deviation from the closed-form KF {worst:e}");
+}
+
+#[test]
+fn additive_unscented_filter_equals_the_closed_form_kalman_filter() {
+    for scaling in SCALINGS {
+        let mut filter = UnscentedKalmanFilter::<4, 2, 9>::new(settings(), scaling).unwrap();
+        let worst = deviation_from_kalman(&mut filter);
+        println!("additive UKF {scaling:?}: largest deviation from the closed-form KF {worst:e}");
+    }
+}
+
+#[test]
+fn augmented_unscented_filter_equals_the_closed_form_kalman_filter() {
+    for scaling in SCALINGS {
+        let mut filter = AugmentedUnscentedKalmanFilter::<4, 2, 10, 21>::new(settings(), scaling).unwrap();
+        let worst = deviation_from_kalman(&mut filter);
+        println!("augmented UKF {scaling:?}: largest deviation from the closed-form KF {worst:e}");
+    }
+}
+
+#[test]
+fn augmented_filter_updates_without_a_preceding_prediction() {
+    // The runner's first row is an update only: the augmented form then draws its points from
+    // the current estimate without process noise.
+    let mut filter = AugmentedUnscentedKalmanFilter::<4, 2, 10, 21>::new(settings(), UnscentedScaling::PAPER).unwrap();
+    let mut reference = reference();
+    let z = vector![0.33, 0.05];
+    filter.update(&Linear, &z).unwrap();
+    reference.update(&z);
+    assert!(largest_difference(filter.state(), &reference.x) <= TOLERANCE);
+    assert!(largest_difference(filter.covariance(), &reference.p) <= TOLERANCE);
+}
+
+#[test]
+fn runner_follows_the_row_convention() {
+    let times = [0.0, 0.02, 0.05, 0.06, 0.11, 0.13];
+    let inputs: Vec<SVector<f64, 1>> = [1.0, 0.5, -1.0, 0.0, 2.0, 7.0].iter().map(|&u| vector![u]).collect();
+    let nan = f64::NAN;
+    let measurements = vec![
+        vector![0.30, 0.11],
+        vector![0.31, 0.12],
+        vector![0.29, nan],
+        vector![nan, nan],
+        vector![0.35, 0.15],
+        vector![0.25, 0.1],
+    ];
+    let mut reference = reference();
+    let mut expected_states = Vec::new();
+    for k in 0..times.len() {
+        if k > 0 {
+            reference.predict(inputs[k - 1][0], times[k] - times[k - 1]);
+        }
+        reference.update(&measurements[k]);
+        expected_states.push((reference.x, reference.p));
+    }
+    fn check<F: Filter<4, 1, 2>>(
+        mut filter: F,
+        times: &[f64],
+        measurements: &[SVector<f64, 2>],
+        inputs: &[SVector<f64, 1>],
+        expected: &[(SVector<f64, 4>, SMatrix<f64, 4, 4>)],
+    ) {
+        let run = run_filter::<F, Linear, 4, 1, 2, 3>(&mut filter, &Linear, times, measurements, inputs).unwrap();
+        assert_eq!(run.len(), times.len());
+        for (k, (x, p)) in expected.iter().enumerate() {
+            assert!(largest_difference(&run.states[k], x) <= TOLERANCE, "row {k}");
+            assert!(largest_difference(&run.covariances[k], p) <= TOLERANCE, "row {k}");
+            let y_std = (c() * p * c().transpose()).diagonal().map(f64::sqrt);
+            assert!(largest_difference(&run.output_standard_deviations[k], &y_std) <= 1e-8, "row {k}");
+            assert!(largest_difference(&run.output_means[k], &(c() * x)) <= TOLERANCE, "row {k}");
+        }
+        assert_eq!(run.rows_used, vec![2, 2, 1, 0, 2, 2]);
+        assert!(run.innovations[3].iter().all(|v| v.is_nan()) && run.innovations[2][1].is_nan());
+        assert_eq!(run.diagnostics.skipped_updates, 1);
+        assert_eq!(run.diagnostics.predictions, 5);
+    }
+    check(ExtendedKalmanFilter::new(settings()).unwrap(), &times, &measurements, &inputs, &expected_states);
+    let ukf = UnscentedKalmanFilter::<4, 2, 9>::new(settings(), UnscentedScaling::PAPER).unwrap();
+    check(ukf, &times, &measurements, &inputs, &expected_states);
+    let augmented = AugmentedUnscentedKalmanFilter::<4, 2, 10, 21>::new(settings(), UnscentedScaling::PAPER).unwrap();
+    check(augmented, &times, &measurements, &inputs, &expected_states);
+}
+
+#[test]
+fn runner_errors_name_the_row() {
+    let mut filter = ExtendedKalmanFilter::new(settings()).unwrap();
+    let inputs = vec![vector![0.0]; 3];
+    let z = vec![vector![0.0, 0.0]; 3];
+    let message = |result: Result<_, fastarm_core::Error>| match result {
+        Err(fastarm_core::Error::Input(m)) => m,
+        other => panic!("expected an input error, got {other:?}"),
+    };
+    let m = message(run_filter::<_, Linear, 4, 1, 2, 3>(&mut filter, &Linear, &[0.0, 0.1, 0.1], &z, &inputs));
+    assert!(m.contains("row 2") && m.contains("strictly"), "{m}");
+    let m = message(run_filter::<_, Linear, 4, 1, 2, 3>(&mut filter, &Linear, &[0.0, f64::NAN, 0.2], &z, &inputs));
+    assert!(m.contains("row 1"), "{m}");
+    let bad_z = vec![vector![0.0, 0.0], vector![0.0, f64::INFINITY], vector![0.0, 0.0]];
+    let m = message(run_filter::<_, Linear, 4, 1, 2, 3>(&mut filter, &Linear, &[0.0, 0.1, 0.2], &bad_z, &inputs));
+    assert!(m.contains("row 1") && m.contains("measurement 1"), "{m}");
+    let bad_u = vec![vector![0.0], vector![f64::NAN], vector![0.0]];
+    let m = message(run_filter::<_, Linear, 4, 1, 2, 3>(&mut filter, &Linear, &[0.0, 0.1, 0.2], &z, &bad_u));
+    assert!(m.contains("row 1") && m.contains("input 0"), "{m}");
+    let m = message(run_filter::<_, Linear, 4, 1, 2, 3>(&mut filter, &Linear, &[0.0, 0.1], &z, &inputs));
+    assert!(m.contains("lengths"), "{m}");
+    // Nothing was filtered: the checks run before the first step.
+    assert_eq!(filter.diagnostics().updates, 0);
+}
+
+fn input_error<T: std::fmt::Debug>(result: Result<T, fastarm_core::Error>) -> String {
+    match result {
+        Err(fastarm_core::Error::Input(m)) => m,
+        other => panic!("expected an input error, got {other:?}"),
+    }
+}
+
+#[test]
+fn invalid_settings_are_errors_that_name_them() {
+    let mut s = settings();
+    s.initial_state[2] = f64::NAN;
+    let m = input_error(ExtendedKalmanFilter::new(s));
+    assert!(m.contains("x0") && m.contains("entry 2") && m.contains("NaN"), "{m}");
+
+    let mut s = settings();
+    s.process_noise[(1, 3)] += 0.1;
+    let m = input_error(ExtendedKalmanFilter::new(s));
+    assert!(m.contains("Q") && m.contains("not symmetric") && m.contains("(3, 1)"), "{m}");
+
+    let mut s = settings();
+    s.process_noise[(0, 0)] = -0.01;
+    let m = input_error(ExtendedKalmanFilter::new(s));
+    assert!(m.contains("Q") && m.contains("semi-definite") && m.contains("eigenvalue"), "{m}");
+
+    let mut s = settings();
+    s.measurement_noise = SMatrix::zeros();
+    let m = input_error(ExtendedKalmanFilter::new(s));
+    assert!(m.contains("R") && m.contains("positive definite"), "{m}");
+
+    let mut s = settings();
+    s.initial_covariance[(3, 3)] = f64::INFINITY;
+    let m = input_error(ExtendedKalmanFilter::new(s));
+    assert!(m.contains("P0") && m.contains("(3, 3)") && m.contains("inf"), "{m}");
+
+    // A singular Q (no noise on some states) is allowed.
+    let mut s = settings();
+    s.process_noise = SMatrix::from_diagonal(&vector![0.0, 0.1, 0.0, 0.2]);
+    assert!(AugmentedUnscentedKalmanFilter::<4, 2, 10, 21>::new(s, UnscentedScaling::PAPER).is_ok());
+
+    let bad = UnscentedScaling { alpha: 0.0, ..UnscentedScaling::PAPER };
+    assert!(input_error(UnscentedKalmanFilter::<4, 2, 9>::new(settings(), bad)).contains("alpha = 0"));
+    let bad = UnscentedScaling { beta: f64::NAN, ..UnscentedScaling::PAPER };
+    assert!(input_error(UnscentedKalmanFilter::<4, 2, 9>::new(settings(), bad)).contains("beta"));
+    let bad = UnscentedScaling { kappa: -4.0, ..UnscentedScaling::PAPER };
+    assert!(input_error(UnscentedKalmanFilter::<4, 2, 9>::new(settings(), bad)).contains("L = 4"));
+    // κ is checked against the augmented dimension L = 10.
+    let fine = UnscentedScaling { kappa: -5.0, ..UnscentedScaling::PAPER };
+    assert!(AugmentedUnscentedKalmanFilter::<4, 2, 10, 21>::new(settings(), fine).is_ok());
+}
+
+#[test]
+fn bad_step_arguments_are_errors_and_change_nothing() {
+    let mut filter = UnscentedKalmanFilter::<4, 2, 9>::new(settings(), UnscentedScaling::PAPER).unwrap();
+    let before = filter.clone();
+    assert!(input_error(filter.predict(&Linear, &vector![0.0], 0.0)).contains("time step"));
+    assert!(input_error(filter.predict(&Linear, &vector![f64::NAN], 0.01)).contains("input"));
+    assert!(input_error(filter.update(&Linear, &vector![0.0, f64::NEG_INFINITY])).contains("measurement 1"));
+    assert_eq!(filter, before);
+}
