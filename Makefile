@@ -20,8 +20,8 @@ $(STAMP): $(RUST_SOURCES)
 	touch $@
 
 demo: setup
-	mkdir -p results
-	$(BIN)/fastarm simulate fivebar --output results/fivebar_simulation.csv --plot results/fivebar_simulation.png
+
+	$(BIN)/fastarm reproduce all --output-dir results
 
 test: setup test-rust test-python
 

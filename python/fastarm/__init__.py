@@ -5,6 +5,7 @@ package resolves settings, reads and writes files, draws figures and runs experi
 """
 
 from . import fivebar
+from .estimation import EstimationResult, estimate
 from ._core import __version__
 from .errors import DataError, FastarmError, InputError, NumericalError, ParameterError
 
@@ -24,6 +25,8 @@ __all__ = [
     "fivebar",
     "MODELS",
     "simulate",
+    "estimate",
+    "EstimationResult",
     "FastarmError",
     "ParameterError",
     "InputError",

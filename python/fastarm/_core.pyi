@@ -22,3 +22,20 @@ def fivebar_simulate(
     parameters: dict[str, float] | None = None,
 ) -> dict[str, NDArray[np.float64]]: ...
 def fivebar_paper_scenario() -> dict[str, object]: ...
+def fivebar_estimate(
+    filter: str,
+    formulation: str,
+    t: NDArray[np.float64],
+    z: NDArray[np.float64],
+    u: NDArray[np.float64],
+    x0: NDArray[np.float64],
+    p0: NDArray[np.float64],
+    q: NDArray[np.float64],
+    r: NDArray[np.float64],
+    alpha: float,
+    beta: float,
+    kappa: float,
+    repair: str,
+    from_first_measurement: bool,
+    parameters: dict[str, float] | None = None,
+) -> dict[str, object]: ...

@@ -38,6 +38,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"fastarm {__version__}")
     commands = parser.add_subparsers(title="commands", metavar="COMMAND", required=True)
     _add_simulate(commands)
+    _add_estimate(commands)
+    _add_reproduce(commands)
     _add_params(commands)
     return parser
 
@@ -96,6 +98,94 @@ def _simulate(args) -> int:
 
         plot_fivebar_simulation(simulation, args.plot)
         print(f"wrote {args.plot}")
+    return 0
+
+
+def _diagonal(text: str) -> list[float]:
+    try:
+        return [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+
+
+def _add_estimate(commands) -> None:
+    from .estimation import FILTERS, FORMULATIONS, INITIALISATIONS, REPAIR_POLICIES
+
+    parser = commands.add_parser(
+        "estimate",
+        help="estimate velocity, acceleration and jerk from a measurement log",
+        description="Run an EKF or UKF over a measurement CSV (columns t,q_l1,q_l2,dq_l1,dq_l2 and optionally "
+        "u1,u2; other columns are ignored; an empty cell is a missing value) and write, for each of q_l1,q_l2,"
+        "q_m1,q_m2,dq_l1,dq_l2,dq_m1,dq_m2,ddq_l1,ddq_l2,dddq_l1,dddq_l2, the estimate and <name>_std, then nis. "
+        "Every setting defaults to the paper's.",
+    )
+    parser.add_argument("input", type=Path, help="measurement CSV")
+    parser.add_argument("--output", "-o", required=True, type=Path, help="CSV file to write")
+    parser.add_argument("--model", choices=["fivebar"], default="fivebar", help="robot model (default %(default)s)")
+    parser.add_argument("--filter", choices=FILTERS, default="ukf", help="ukf is the paper's augmented UKF (default %(default)s)")
+    parser.add_argument("--formulation", choices=FORMULATIONS, default="consistent", help="default %(default)s")
+    parser.add_argument("--init", choices=INITIALISATIONS, default="paper", help="initial state: the paper's x0 or the first measurement (default %(default)s)")
+    parser.add_argument("--q-diag", type=_diagonal, metavar="V,V,...", help="diagonal of Q (12 or 8 values)")
+    parser.add_argument("--r-diag", type=_diagonal, metavar="V,V,V,V", help="diagonal of R (4 values)")
+    parser.add_argument("--p0-diag", type=_diagonal, metavar="V,V,...", help="diagonal of P0 (12 or 8 values)")
+    parser.add_argument("--alpha", type=float, help="UKF spread α (default 0.001)")
+    parser.add_argument("--beta", type=float, help="UKF β (default 2)")
+    parser.add_argument("--kappa", type=float, help="UKF κ (default 0)")
+    parser.add_argument("--repair", choices=REPAIR_POLICIES, default="jitter", help="covariance repair policy (default %(default)s)")
+    _parameter_options(parser)
+    parser.set_defaults(run=_estimate)
+
+
+def _estimate(args) -> int:
+    import numpy as np
+
+    from .estimation import estimate
+    from .io.measurements import read_measurements, write_table
+
+    log = read_measurements(args.input)
+    result = estimate(
+        args.model, args.filter, args.formulation, t=log.t, z=log.z, u=log.u, init=args.init,
+        P0=args.p0_diag, Q=args.q_diag, R=args.r_diag, alpha=args.alpha, beta=args.beta, kappa=args.kappa,
+        repair=args.repair, params=_resolved_parameters(args),
+    )
+    header = ["t"]
+    columns = [result.t]
+    for i, name in enumerate(fivebar.QUANTITIES):
+        header += [name, f"{name}_std"]
+        columns += [result.estimates[:, i], result.std[:, i]]
+    write_table(args.output, [*header, "nis"], np.column_stack([*columns, result.nis]))
+    d = result.diagnostics
+    print(
+        f"wrote {args.output} ({len(result.t)} rows; {args.filter}, {args.formulation} formulation; "
+        f"covariance repairs {d['repairs']}, skipped updates {d['skipped_updates']})"
+    )
+    return 0
+
+
+def _add_reproduce(commands) -> None:
+    parser = commands.add_parser(
+        "reproduce",
+        help="reproduce a paper's experiment: figures, metrics.json and report.md",
+        description="fivebar: simulate the paper's scenario, run EKF, UKF (augmented) and UKF (additive) in the "
+        "paper and the consistent formulation on the same data, and write the figures of the paper's Figs. 4-11, "
+        "metrics.json (rmse.<filter>.<formulation>.<quantity> over t > 1 s, repair counters) and report.md. "
+        "all: every reproduction into one report.",
+    )
+    parser.add_argument("experiment", choices=["fivebar", "all"], help="which paper")
+    parser.add_argument("--output-dir", type=Path, default=Path("results"), help="folder to write (default %(default)s)")
+    parser.add_argument("--seed", type=int, default=1, help="measurement noise seed (default %(default)s)")
+    parser.set_defaults(run=_reproduce)
+
+
+def _reproduce(args) -> int:
+    from .experiments import fivebar_reproduction
+
+    # `all` grows with each reproduction; today it is the five-bar paper's.
+    result = fivebar_reproduction.write(fivebar_reproduction.run(args.seed), args.output_dir)
+    ratios = result["paper_over_consistent_rmse"]
+    for name, r in ratios.items():
+        print(f"{name:>12}: paper/consistent RMSE  acceleration {r['ddq_l1']:.1f}x {r['ddq_l2']:.1f}x  jerk {r['dddq_l1']:.1f}x {r['dddq_l2']:.1f}x")
+    print(f"wrote {args.output_dir}/report.md, metrics.json and figures")
     return 0
 
 

@@ -48,3 +48,28 @@ def plot_fivebar_simulation(simulation: FiveBarSimulation, path: str | os.PathLi
         axis.set_xlabel("t [s]")
     figure.suptitle(f"Five-bar flexible-joint robot, simulated truth (seed {simulation.seed})")
     save_figure(figure, path)
+
+
+_STYLES = {"ekf": ("EKF", "-"), "ukf": ("UKF (augmented)", "-"), "ukf-additive": ("UKF (additive)", "--")}
+
+
+def plot_estimates(simulation: FiveBarSimulation, runs: dict, quantity: str, title: str, path) -> None:
+    """One quantity's estimates against the truth: the paper formulation left, the consistent
+    one right, every filter in each."""
+    from .fivebar import QUANTITIES
+
+    index = QUANTITIES.index(quantity)
+    figure, axes = plt.subplots(1, 2, figsize=(12, 4), sharey=True, constrained_layout=True)
+    for axis, formulation in zip(axes, ("paper", "consistent")):
+        axis.plot(simulation.t, simulation.truth[:, index], color="black", lw=1.6, label="truth")
+        for (name, form), result in runs.items():
+            if form == formulation:
+                label, style = _STYLES[name]
+                axis.plot(result.t, result.estimates[:, index], style, lw=0.9, label=label)
+        axis.set_title(f"{formulation} formulation")
+        axis.set_xlabel("t [s]")
+        axis.grid(alpha=0.3)
+    axes[0].set_ylabel(quantity)
+    axes[1].legend(loc="best", fontsize=8)
+    figure.suptitle(title)
+    save_figure(figure, path)

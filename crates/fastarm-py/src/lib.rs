@@ -4,6 +4,7 @@
 //! checks shapes and dispatches to `fastarm-core`; it holds no numerics of its own.
 
 mod convert;
+mod estimate;
 mod errors;
 mod fivebar;
 
@@ -13,5 +14,6 @@ use pyo3::prelude::*;
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     fivebar::register(m)?;
+    estimate::register(m)?;
     Ok(())
 }

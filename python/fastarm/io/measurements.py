@@ -91,7 +91,7 @@ def read_measurements(
             table[i, j] = _number(cell, path, line, header[j])
     column = {name: table[:, header.index(name)] for name in header}
     _check_time(column["t"], path, [line for line, _ in body])
-    has_inputs = all(name in header for name in input_columns)
+    has_inputs = bool(input_columns) and all(name in header for name in input_columns)
     used = {"t", *measurement_columns, *(input_columns if has_inputs else ())}
     return Measurements(
         t=column["t"].copy(),

@@ -54,6 +54,22 @@ impl RepairPolicy {
         RepairPolicy::ClampEigenvalues { floor: 1e-12 }
     }
 
+    /// The names users choose a policy by (`error`, `jitter`, `clamp`), with default parameters.
+    pub const NAMES: [&'static str; 3] = ["error", "jitter", "clamp"];
+
+    /// The policy called `name` (one of [`Self::NAMES`]) with its default parameters.
+    pub fn by_name(name: &str) -> Result<Self, Error> {
+        match name {
+            "error" => Ok(RepairPolicy::Error),
+            "jitter" => Ok(Self::jitter()),
+            "clamp" => Ok(Self::clamp_eigenvalues()),
+            other => Err(Error::Input(format!(
+                "unknown repair policy '{other}'; choose one of: {}",
+                Self::NAMES.join(", ")
+            ))),
+        }
+    }
+
     /// Checks the policy's own parameters.
     pub fn validate(&self) -> Result<(), Error> {
         match *self {

@@ -1,0 +1,192 @@
+"""State estimation from measurement logs: EKF and UKF on the five-bar robot.
+
+The filters are the Rust core's (``crates/fastarm-core/src/estimate``); this module resolves
+settings (every default is the paper's, (3.6)-(3.8) and 4.2), checks array shapes and packs
+the result.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import _core, fivebar
+from .errors import InputError
+
+__all__ = ["FILTERS", "FORMULATIONS", "INITIALISATIONS", "REPAIR_POLICIES", "EstimationResult", "estimate"]
+
+FILTERS = ("ekf", "ukf", "ukf-additive")
+"""``ekf``: extended Kalman filter (3.3)-(3.4), exact Jacobian of the RK4 map, Joseph update.
+``ukf``: the paper's augmented unscented filter (4.5)-(4.9), L = n + n_w + n_v.
+``ukf-additive``: additive-noise unscented filter, sigma points redrawn before the update."""
+FORMULATIONS = ("paper", "consistent")
+"""``paper``: the 12-state model (2.5); ``consistent``: 8 states, acceleration and jerk derived."""
+INITIALISATIONS = ("paper", "first-measurement")
+REPAIR_POLICIES = ("error", "jitter", "clamp")
+"""What a filter does when a Cholesky factorisation fails: raise :class:`NumericalError`, add
+a growing diagonal jitter, or clamp the eigenvalues to a small positive floor. Every repair is
+counted in :attr:`EstimationResult.diagnostics`."""
+
+STATES = {"paper": 12, "consistent": 8}
+
+
+@dataclass(frozen=True)
+class EstimationResult:
+    """Per-row estimates of a filter run.
+
+    Attributes
+    ----------
+    t: (n,) row times.
+    estimates: (n, 12) posterior means of :data:`fastarm.fivebar.QUANTITIES` (angles,
+        velocities, link acceleration and jerk), whichever the formulation.
+    std: (n, 12) their posterior standard deviations.
+    state: (n, 12 or 8) posterior state means; ``state_std`` their standard deviations.
+    innovation: (n, 4) measurement innovations (NaN where the measurement was missing).
+    nis: (n,) normalised innovation squared (NaN where the update was skipped).
+    diagnostics: ``repairs`` (covariance repairs made), ``largest_correction`` (largest
+        Frobenius norm of a repair), ``skipped_updates`` (rows without any measurement).
+    settings: the resolved settings (filter, formulation, x0, P0, Q, R, alpha, beta, kappa, ...).
+    """
+
+    t: np.ndarray
+    estimates: np.ndarray
+    std: np.ndarray
+    state: np.ndarray
+    state_std: np.ndarray
+    innovation: np.ndarray
+    nis: np.ndarray
+    diagnostics: dict
+    settings: dict = field(repr=False)
+
+    def estimate(self, name: str) -> np.ndarray:
+        """The estimate of quantity ``name`` (e.g. ``"dddq_l1"``)."""
+        return self.estimates[:, fivebar.QUANTITIES.index(name)]
+
+
+def estimate(
+    model: str = "fivebar",
+    filter: str = "ukf",
+    formulation: str = "consistent",
+    *,
+    t,
+    z,
+    u=None,
+    x0=None,
+    init: str = "paper",
+    P0=None,
+    Q=None,
+    R=None,
+    alpha: float | None = None,
+    beta: float | None = None,
+    kappa: float | None = None,
+    repair: str = "jitter",
+    params: fivebar.ParameterSource = None,
+) -> EstimationResult:
+    """Run a filter over a measurement log.
+
+    Parameters
+    ----------
+    model: ``"fivebar"``.
+    filter: one of :data:`FILTERS`.
+    formulation: one of :data:`FORMULATIONS`.
+    t: (n,) strictly increasing row times in s. (x0, P0) describe the first row's time; the
+        first row gets an update only, each later row one predict over its time step (RK4,
+        input of the previous row held) and then an update.
+    z: (n, 4) measurements ``q_l1, q_l2, dq_l1, dq_l2``; NaN marks a missing value (that
+        component's update is skipped).
+    u: (n, 2) or (2,) input torques; default the paper's constant (2, 5).
+    x0: initial state (12 or 8 values); default the paper's x0 (3.6).
+    init: ``"paper"`` (x0 as given) or ``"first-measurement"`` (x0 with the measured link
+        angles and velocities replaced by the first row's, where present).
+    P0, Q, R: covariances, as (k, k) matrices or (k,) diagonals; default the paper's (3.7),
+        (3.8) (their first 8 entries for the consistent formulation).
+    alpha, beta, kappa: unscented transform parameters; default the paper's 0.001, 2, 0.
+    repair: one of :data:`REPAIR_POLICIES`.
+    params: five-bar parameters, as for :func:`fastarm.fivebar.parameters`.
+    """
+    if model != "fivebar":
+        raise InputError(f"unknown model {model!r}; known models: fivebar")
+    _choice("filter", filter, FILTERS)
+    _choice("formulation", formulation, FORMULATIONS)
+    _choice("init", init, INITIALISATIONS)
+    _choice("repair", repair, REPAIR_POLICIES)
+    n_states = STATES[formulation]
+    t = _array("t", t, ndim=1)
+    if t.size == 0:
+        raise InputError("t is empty: at least one row is needed")
+    z = _array("z", z, shape=(t.size, 4))
+    u = _inputs(u, t.size)
+    paper = fivebar.PAPER
+    settings = {
+        "filter": filter,
+        "formulation": formulation,
+        "x0": np.array(fivebar.PAPER["initial_state"][:n_states]) if x0 is None else _array("x0", x0, shape=(n_states,)),
+        "init": init,
+        "P0": _covariance("P0", P0, paper["initial_covariance_diagonal"], n_states),
+        "Q": _covariance("Q", Q, paper["process_noise_diagonal"], n_states),
+        "R": _covariance("R", R, paper["measurement_noise_diagonal"], 4),
+        "alpha": paper["alpha"] if alpha is None else float(alpha),
+        "beta": paper["beta"] if beta is None else float(beta),
+        "kappa": paper["kappa"] if kappa is None else float(kappa),
+        "repair": repair,
+        "parameters": fivebar.parameters(params),
+    }
+    out = _core.fivebar_estimate(
+        filter, formulation, t, z, u, settings["x0"], settings["P0"], settings["Q"], settings["R"],
+        settings["alpha"], settings["beta"], settings["kappa"], repair, init == "first-measurement",
+        settings["parameters"],
+    )
+    return EstimationResult(
+        t=t,
+        estimates=out["outputs"],
+        std=out["outputs_std"],
+        state=out["state"],
+        state_std=out["state_std"],
+        innovation=out["innovation"],
+        nis=out["nis"],
+        diagnostics=out["diagnostics"],
+        settings=settings,
+    )
+
+
+def _choice(name: str, value, allowed) -> None:
+    if value not in allowed:
+        raise InputError(f"unknown {name} {value!r}; choose one of: {', '.join(allowed)}")
+
+
+def _array(name: str, value, ndim: int | None = None, shape: tuple | None = None) -> np.ndarray:
+    try:
+        array = np.ascontiguousarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be an array of numbers") from None
+    if ndim is not None and array.ndim != ndim:
+        raise InputError(f"{name} must be {ndim}-dimensional, found shape {array.shape}")
+    if shape is not None and array.shape != shape:
+        raise InputError(f"{name} must have shape {shape}, found {array.shape}")
+    return array
+
+
+def _inputs(u, n: int) -> np.ndarray:
+    if u is None:
+        u = fivebar.PAPER["input"]
+    array = _array("u", u)
+    if array.shape == (2,):
+        array = np.tile(array, (n, 1))
+    if array.shape != (n, 2):
+        raise InputError(f"u must have shape (2,) or ({n}, 2), found {array.shape}")
+    if not np.all(np.isfinite(array)):
+        row = int(np.argwhere(~np.isfinite(array))[0, 0])
+        raise InputError(f"u has a non-finite value at row {row}")
+    return array
+
+
+def _covariance(name: str, value, paper_diagonal, size: int) -> np.ndarray:
+    if value is None:
+        return np.diag(paper_diagonal[:size])
+    array = _array(name, value)
+    if array.shape == (size,):
+        return np.diag(array)
+    if array.shape != (size, size):
+        raise InputError(f"{name} must have shape ({size}, {size}) or ({size},), found {array.shape}")
+    return array

@@ -1,0 +1,135 @@
+"""Reproduction of the five-bar paper: EKF and UKF estimates of link acceleration and jerk
+(paper Figs. 4-11), in the paper's 12-state formulation and in the consistent one."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .. import fivebar
+from ..estimation import FILTERS, FORMULATIONS, EstimationResult, estimate
+from ..io.atomic import atomic_output
+from ..plots import plot_estimates
+from ..progress import progress
+
+__all__ = ["FIGURES", "RMSE_AFTER", "FiveBarReproduction", "run", "write"]
+
+RMSE_AFTER = 1.0
+"""RMSE is taken over t > 1 s, after the initial transient."""
+
+FIGURES = (
+    ("fig04_q_l1", "q_l1", "Fig. 4: link position q_l1"),
+    ("fig05_q_m1", "q_m1", "Fig. 5: motor position q_m1"),
+    ("fig06_dq_l1", "dq_l1", "Fig. 6: link velocity dq_l1/dt"),
+    ("fig07_dq_m1", "dq_m1", "Fig. 7: motor velocity dq_m1/dt"),
+    ("fig08_ddq_l1", "ddq_l1", "Fig. 8: link acceleration d²q_l1/dt²"),
+    ("fig09_ddq_l2", "ddq_l2", "Fig. 9: link acceleration d²q_l2/dt²"),
+    ("fig10_dddq_l1", "dddq_l1", "Fig. 10: link jerk d³q_l1/dt³"),
+    ("fig11_dddq_l2", "dddq_l2", "Fig. 11: link jerk d³q_l2/dt³"),
+)
+
+
+@dataclass(frozen=True)
+class FiveBarReproduction:
+    """The simulated run and every filter's estimate on it, keyed ``(filter, formulation)``."""
+
+    simulation: fivebar.FiveBarSimulation
+    runs: dict[tuple[str, str], EstimationResult]
+
+    def rmse(self) -> dict:
+        """``rmse[filter][formulation][quantity]`` over t > :data:`RMSE_AFTER`."""
+        window = self.simulation.t > RMSE_AFTER
+        table: dict = {}
+        for (name, formulation), result in self.runs.items():
+            errors = result.estimates[window] - self.simulation.truth[window]
+            values = np.sqrt(np.mean(errors**2, axis=0))
+            table.setdefault(name, {})[formulation] = dict(zip(fivebar.QUANTITIES, map(float, values)))
+        return table
+
+
+def run(seed: int = 1) -> FiveBarReproduction:
+    """Simulate the paper's scenario and run every filter in both formulations on the same data."""
+    simulation = fivebar.simulate(seed=seed)
+    jobs = [(name, formulation) for name in FILTERS for formulation in FORMULATIONS]
+    runs = {}
+    for name, formulation in progress(jobs, "five-bar filters"):
+        runs[(name, formulation)] = estimate(
+            "fivebar", name, formulation, t=simulation.t, z=simulation.measurements, u=simulation.inputs
+        )
+    return FiveBarReproduction(simulation, runs)
+
+
+def metrics(reproduction: FiveBarReproduction) -> dict:
+    """The content of ``metrics.json``."""
+    rmse = reproduction.rmse()
+    sim = reproduction.simulation
+    return {
+        "scenario": {
+            "seed": sim.seed,
+            "rows": len(sim.t),
+            "sample_period": fivebar.PAPER["sample_period"],
+            "rmse_after_s": RMSE_AFTER,
+        },
+        "rmse": rmse,
+        "paper_over_consistent_rmse": {
+            name: {q: rmse[name]["paper"][q] / rmse[name]["consistent"][q] for q in ("ddq_l1", "ddq_l2", "dddq_l1", "dddq_l2")}
+            for name in FILTERS
+        },
+        "diagnostics": {
+            name: {formulation: reproduction.runs[(name, formulation)].diagnostics for formulation in FORMULATIONS}
+            for name in FILTERS
+        },
+        "mean_nis": {
+            name: {formulation: float(np.nanmean(reproduction.runs[(name, formulation)].nis)) for formulation in FORMULATIONS}
+            for name in FILTERS
+        },
+    }
+
+
+def write(reproduction: FiveBarReproduction, output_dir: Path) -> dict:
+    """Write the figures, ``metrics.json`` and ``report.md`` into ``output_dir``; returns the metrics."""
+    output_dir.mkdir(parents=True, exist_ok=True)
+    for stem, quantity, title in FIGURES:
+        plot_estimates(reproduction.simulation, reproduction.runs, quantity, title, output_dir / f"fivebar_{stem}.png")
+    result = metrics(reproduction)
+    with atomic_output(output_dir / "metrics.json") as stream:
+        json.dump(result, stream, indent=2)
+    with atomic_output(output_dir / "report.md") as stream:
+        stream.write(report_markdown(result, prefix=""))
+    return result
+
+
+def report_markdown(result: dict, prefix: str) -> str:
+    """The five-bar section of a report; figure paths get ``prefix``."""
+    rmse = result["rmse"]
+    lines = [
+        "# Five-bar flexible-joint robot: EKF and UKF estimation of acceleration and jerk",
+        "",
+        f"Paper scenario (Tables 1-2, x0, P0, Q, R of (3.6)-(3.8), α = 0.001, β = 2, κ = 0), "
+        f"{result['scenario']['rows']} rows of {result['scenario']['sample_period'] * 1000:.0f} ms, "
+        f"noise seed {result['scenario']['seed']}. RMSE over t > {result['scenario']['rmse_after_s']:g} s "
+        "against the simulated truth. `paper`: the 12-state model (2.5); `consistent`: 8 states with "
+        "acceleration and jerk computed from the state.",
+        "",
+        "| filter | formulation | q_l1 [rad] | dq_l1 [rad/s] | ddq_l1 [rad/s²] | ddq_l2 [rad/s²] | dddq_l1 [rad/s³] | dddq_l2 [rad/s³] | repairs |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name in FILTERS:
+        for formulation in FORMULATIONS:
+            r = rmse[name][formulation]
+            repairs = result["diagnostics"][name][formulation]["repairs"]
+            lines.append(
+                f"| {name} | {formulation} | {r['q_l1']:.4f} | {r['dq_l1']:.3f} | {r['ddq_l1']:.2f} | {r['ddq_l2']:.2f} "
+                f"| {r['dddq_l1']:.1f} | {r['dddq_l2']:.1f} | {repairs} |"
+            )
+    lines += ["", "RMSE ratio paper / consistent (above 1: the consistent formulation estimates better):", ""]
+    lines += ["| filter | ddq_l1 | ddq_l2 | dddq_l1 | dddq_l2 |", "|---|---|---|---|---|"]
+    for name, ratios in result["paper_over_consistent_rmse"].items():
+        lines.append(f"| {name} | " + " | ".join(f"{ratios[q]:.1f}×" for q in ("ddq_l1", "ddq_l2", "dddq_l1", "dddq_l2")) + " |")
+    lines += [""]
+    for stem, _quantity, title in FIGURES:
+        lines += [f"![{title}]({prefix}fivebar_{stem}.png)", ""]
+    return "\n".join(lines)

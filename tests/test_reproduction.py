@@ -1,0 +1,46 @@
+"""`fastarm reproduce fivebar` as a user runs it: files, metrics keys, and the measured claim
+that the consistent formulation estimates acceleration and jerk better."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from fastarm.estimation import FILTERS, FORMULATIONS
+from fastarm.experiments.fivebar_reproduction import FIGURES
+from fastarm.fivebar import QUANTITIES
+
+FASTARM = Path(sys.executable).parent / "fastarm"
+
+
+@pytest.fixture(scope="module")
+def reproduction(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("reproduce")
+    result = subprocess.run([str(FASTARM), "reproduce", "fivebar", "--output-dir", str(folder)], capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr
+    return folder
+
+
+def test_writes_figures_metrics_and_report(reproduction):
+    for stem, _, _ in FIGURES:
+        assert (reproduction / f"fivebar_{stem}.png").read_bytes()[:4] == b"\x89PNG"
+    report = (reproduction / "report.md").read_text()
+    assert "| ekf | paper |" in report and "fivebar_fig11_dddq_l2.png" in report
+
+
+def test_metrics_have_every_rmse_and_the_repair_counters(reproduction):
+    metrics = json.loads((reproduction / "metrics.json").read_text())
+    for name in FILTERS:
+        for formulation in FORMULATIONS:
+            assert set(metrics["rmse"][name][formulation]) == set(QUANTITIES)
+            assert metrics["diagnostics"][name][formulation]["repairs"] >= 0
+
+
+def test_consistent_formulation_estimates_acceleration_and_jerk_better(reproduction):
+    # Measured on seed 1: 2.9x and 6.3x for acceleration, 1.9x and 2.5x for jerk (the issue
+    # hoped for 3x everywhere; docs/decisions.md and the README report what was measured).
+    ratios = json.loads((reproduction / "metrics.json").read_text())["paper_over_consistent_rmse"]
+    for name in FILTERS:
+        assert min(ratios[name].values()) > 1.5, ratios[name]
