@@ -39,8 +39,11 @@ def test_metrics_have_every_rmse_and_the_repair_counters(reproduction):
 
 
 def test_consistent_formulation_estimates_acceleration_and_jerk_better(reproduction):
-    # Measured on seed 1: 2.9x and 6.3x for acceleration, 1.9x and 2.5x for jerk (the issue
-    # hoped for 3x everywhere; docs/decisions.md and the README report what was measured).
-    ratios = json.loads((reproduction / "metrics.json").read_text())["paper_over_consistent_rmse"]
+    # Measured: on seed 1 alone 2.9x and 6.3x for acceleration but only 1.9x and 2.5x for jerk;
+    # over 30 seeds the median is 3.2x, 6.6x, 3.1x, 3.1x. The issue's 3x holds for the median,
+    # not for every single draw: the README reports both.
+    metrics = json.loads((reproduction / "metrics.json").read_text())
     for name in FILTERS:
-        assert min(ratios[name].values()) > 1.5, ratios[name]
+        assert min(metrics["paper_over_consistent_rmse"][name].values()) > 1.5
+        spread = metrics["paper_over_consistent_rmse_over_seeds"][name]
+        assert all(v["seeds"] == 30 and v["median"] >= 3.0 and v["min"] > 1.0 for v in spread.values()), spread

@@ -20,6 +20,12 @@ __all__ = ["FIGURES", "RMSE_AFTER", "FiveBarReproduction", "run", "write"]
 RMSE_AFTER = 1.0
 """RMSE is taken over t > 1 s, after the initial transient."""
 
+DERIVED = ("ddq_l1", "ddq_l2", "dddq_l1", "dddq_l2")
+"""The quantities the formulations differ in: link acceleration and jerk."""
+
+SEEDS = 30
+"""Noise seeds of the seed study: one seed is one draw, the ratio's spread needs several."""
+
 FIGURES = (
     ("fig04_q_l1", "q_l1", "Fig. 4: link position q_l1"),
     ("fig05_q_m1", "q_m1", "Fig. 5: motor position q_m1"),
@@ -38,28 +44,46 @@ class FiveBarReproduction:
 
     simulation: fivebar.FiveBarSimulation
     runs: dict[tuple[str, str], EstimationResult]
+    seed_ratios: dict[str, np.ndarray]
+    """Per filter, (seeds, 4) ratios paper / consistent RMSE of :data:`DERIVED`."""
 
     def rmse(self) -> dict:
         """``rmse[filter][formulation][quantity]`` over t > :data:`RMSE_AFTER`."""
-        window = self.simulation.t > RMSE_AFTER
         table: dict = {}
         for (name, formulation), result in self.runs.items():
-            errors = result.estimates[window] - self.simulation.truth[window]
-            values = np.sqrt(np.mean(errors**2, axis=0))
+            values = _rmse(self.simulation, result)
             table.setdefault(name, {})[formulation] = dict(zip(fivebar.QUANTITIES, map(float, values)))
         return table
 
 
-def run(seed: int = 1) -> FiveBarReproduction:
-    """Simulate the paper's scenario and run every filter in both formulations on the same data."""
+def _rmse(simulation: fivebar.FiveBarSimulation, result: EstimationResult) -> np.ndarray:
+    window = simulation.t > RMSE_AFTER
+    return np.sqrt(np.mean((result.estimates[window] - simulation.truth[window]) ** 2, axis=0))
+
+
+def _both_formulations(simulation: fivebar.FiveBarSimulation, name: str) -> dict[str, EstimationResult]:
+    return {
+        formulation: estimate("fivebar", name, formulation, t=simulation.t, z=simulation.measurements, u=simulation.inputs)
+        for formulation in FORMULATIONS
+    }
+
+
+def run(seed: int = 1, seeds: int = SEEDS) -> FiveBarReproduction:
+    """Simulate the paper's scenario and run every filter in both formulations on the same data;
+    then repeat on ``seeds`` noise seeds (``seed``, ``seed + 1``, ...) for the ratio's spread."""
     simulation = fivebar.simulate(seed=seed)
-    jobs = [(name, formulation) for name in FILTERS for formulation in FORMULATIONS]
     runs = {}
-    for name, formulation in progress(jobs, "five-bar filters"):
-        runs[(name, formulation)] = estimate(
-            "fivebar", name, formulation, t=simulation.t, z=simulation.measurements, u=simulation.inputs
-        )
-    return FiveBarReproduction(simulation, runs)
+    ratios: dict[str, list] = {name: [] for name in FILTERS}
+    for offset in progress(range(seeds), "five-bar seeds"):
+        draw = simulation if offset == 0 else fivebar.simulate(seed=seed + offset)
+        indices = [fivebar.QUANTITIES.index(q) for q in DERIVED]
+        for name in FILTERS:
+            results = _both_formulations(draw, name)
+            if offset == 0:
+                runs.update({(name, formulation): result for formulation, result in results.items()})
+            paper, consistent = (_rmse(draw, results[f])[indices] for f in FORMULATIONS)
+            ratios[name].append(paper / consistent)
+    return FiveBarReproduction(simulation, runs, {name: np.array(r) for name, r in ratios.items()})
 
 
 def metrics(reproduction: FiveBarReproduction) -> dict:
@@ -75,8 +99,19 @@ def metrics(reproduction: FiveBarReproduction) -> dict:
         },
         "rmse": rmse,
         "paper_over_consistent_rmse": {
-            name: {q: rmse[name]["paper"][q] / rmse[name]["consistent"][q] for q in ("ddq_l1", "ddq_l2", "dddq_l1", "dddq_l2")}
-            for name in FILTERS
+            name: {q: rmse[name]["paper"][q] / rmse[name]["consistent"][q] for q in DERIVED} for name in FILTERS
+        },
+        "paper_over_consistent_rmse_over_seeds": {
+            name: {
+                q: {
+                    "seeds": int(ratios.shape[0]),
+                    "median": float(np.median(ratios[:, i])),
+                    "min": float(ratios[:, i].min()),
+                    "max": float(ratios[:, i].max()),
+                }
+                for i, q in enumerate(DERIVED)
+            }
+            for name, ratios in reproduction.seed_ratios.items()
         },
         "diagnostics": {
             name: {formulation: reproduction.runs[(name, formulation)].diagnostics for formulation in FORMULATIONS}
@@ -128,7 +163,14 @@ def report_markdown(result: dict, prefix: str) -> str:
     lines += ["", "RMSE ratio paper / consistent (above 1: the consistent formulation estimates better):", ""]
     lines += ["| filter | ddq_l1 | ddq_l2 | dddq_l1 | dddq_l2 |", "|---|---|---|---|---|"]
     for name, ratios in result["paper_over_consistent_rmse"].items():
-        lines.append(f"| {name} | " + " | ".join(f"{ratios[q]:.1f}×" for q in ("ddq_l1", "ddq_l2", "dddq_l1", "dddq_l2")) + " |")
+        lines.append(f"| {name} | " + " | ".join(f"{ratios[q]:.1f}×" for q in DERIVED) + " |")
+    spread = result["paper_over_consistent_rmse_over_seeds"]
+    seeds = next(iter(next(iter(spread.values())).values()))["seeds"]
+    lines += ["", f"The same ratio over {seeds} noise seeds, median [min, max]:", ""]
+    lines += ["| filter | ddq_l1 | ddq_l2 | dddq_l1 | dddq_l2 |", "|---|---|---|---|---|"]
+    for name, by_quantity in spread.items():
+        cells = (f"{v['median']:.1f}× [{v['min']:.1f}, {v['max']:.1f}]" for v in by_quantity.values())
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
     lines += [""]
     for stem, _quantity, title in FIGURES:
         lines += [f"![{title}]({prefix}fivebar_{stem}.png)", ""]
