@@ -8,7 +8,10 @@ STAMP := $(VENV)/.installed
 PYTHON ?= python3
 RUST_SOURCES := $(shell find crates -name '*.rs' -o -name 'Cargo.toml') Cargo.toml pyproject.toml
 
-.PHONY: setup demo test test-rust test-python clean
+C_FLAGS := -std=c11 -Wall -Wextra -Werror -O2 -Icrates/fastarm-capi/include
+C_LIBS := -lm -lpthread -ldl
+
+.PHONY: setup demo test test-rust test-c test-python capi c-example header clean
 
 setup: $(STAMP)
 
@@ -23,13 +26,31 @@ demo: setup
 
 	$(BIN)/fastarm reproduce all --output-dir results
 
-test: setup test-rust test-python
+test: setup test-rust test-c test-python
 
 test-rust:
 	cargo test --release --workspace --exclude fastarm-py
 
-test-python: setup
+test-python: setup c-example
 	$(BIN)/pytest
+
+# The C ABI: shared and static library, header checked by `cargo test -p fastarm-capi`.
+capi:
+	cargo build --release -p fastarm-capi
+
+test-c: capi
+	mkdir -p target/c
+	gcc $(C_FLAGS) tests/c/test_capi.c -Ltarget/release -lfastarm -Wl,-rpath,$(CURDIR)/target/release $(C_LIBS) -o target/c/test_capi_shared
+	gcc $(C_FLAGS) tests/c/test_capi.c target/release/libfastarm.a $(C_LIBS) -o target/c/test_capi_static
+	target/c/test_capi_shared
+	target/c/test_capi_static
+
+c-example: capi
+	mkdir -p target/c
+	gcc $(C_FLAGS) examples/c/estimate_csv.c target/release/libfastarm.a $(C_LIBS) -o target/c/estimate_csv
+
+header:
+	FASTARM_WRITE_HEADER=1 cargo test --release -p fastarm-capi --test header
 
 clean:
 	rm -rf $(VENV) target results
