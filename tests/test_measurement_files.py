@@ -90,3 +90,12 @@ def test_write_into_missing_folder_is_a_data_error(tmp_path):
     with pytest.raises(fastarm.DataError, match="does not exist"):
         with atomic_output(tmp_path / "nope" / "out.csv"):
             pass
+
+
+def test_written_files_get_ordinary_permissions(tmp_path):
+    target = tmp_path / "out.csv"
+    with atomic_output(target) as stream:
+        stream.write("x")
+    mask = os.umask(0)
+    os.umask(mask)
+    assert target.stat().st_mode & 0o777 == 0o666 & ~mask

@@ -178,14 +178,19 @@ def _add_reproduce(commands) -> None:
 
 
 def _reproduce(args) -> int:
-    from .experiments import fivebar_reproduction
+    from .experiments import fivebar_reproduction as fivebar_paper
 
-    # `all` grows with each reproduction; today it is the five-bar paper's.
-    result = fivebar_reproduction.write(fivebar_reproduction.run(args.seed), args.output_dir)
-    ratios = result["paper_over_consistent_rmse"]
-    for name, r in ratios.items():
+    folder = args.output_dir if args.experiment == "fivebar" else args.output_dir / "fivebar"
+    result = fivebar_paper.write(fivebar_paper.run(args.seed), folder)
+    for name, r in result["paper_over_consistent_rmse"].items():
         print(f"{name:>12}: paper/consistent RMSE  acceleration {r['ddq_l1']:.1f}x {r['ddq_l2']:.1f}x  jerk {r['dddq_l1']:.1f}x {r['dddq_l2']:.1f}x")
-    print(f"wrote {args.output_dir}/report.md, metrics.json and figures")
+    if args.experiment == "all":
+        from .report import write_report
+
+        write_report(args.output_dir, [fivebar_paper.report_markdown(result, prefix="fivebar/")])
+        print(f"wrote {args.output_dir}/report.md and {args.output_dir}/report.html")
+    else:
+        print(f"wrote {folder}/report.md, metrics.json and figures")
     return 0
 
 

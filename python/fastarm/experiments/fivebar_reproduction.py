@@ -125,7 +125,8 @@ def metrics(reproduction: FiveBarReproduction) -> dict:
 
 
 def write(reproduction: FiveBarReproduction, output_dir: Path) -> dict:
-    """Write the figures, ``metrics.json`` and ``report.md`` into ``output_dir``; returns the metrics."""
+    """Write the figures, ``metrics.json`` and ``report.md`` into ``output_dir``; returns the
+    metrics. ``report.md`` is this paper's alone; ``fastarm reproduce all`` writes the combined one."""
     output_dir.mkdir(parents=True, exist_ok=True)
     for stem, quantity, title in FIGURES:
         plot_estimates(reproduction.simulation, reproduction.runs, quantity, title, output_dir / f"fivebar_{stem}.png")

@@ -17,6 +17,12 @@ from ..errors import DataError
 __all__ = ["atomic_output"]
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 @contextlib.contextmanager
 def atomic_output(path: str | os.PathLike[str], mode: str = "w") -> Iterator[IO]:
     """Open a temporary file next to ``path``; on success rename it onto ``path``.
@@ -35,6 +41,8 @@ def atomic_output(path: str | os.PathLike[str], mode: str = "w") -> Iterator[IO]
         newline = "" if "b" not in mode else None
         with os.fdopen(handle, mode, newline=newline) as stream:
             yield stream
+        # mkstemp makes the file private (0600); give it the permissions a plain open() would.
+        os.chmod(temporary, 0o666 & ~_umask())
         os.replace(temporary, target)
     except BaseException:
         with contextlib.suppress(OSError):
