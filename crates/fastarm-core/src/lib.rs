@@ -17,6 +17,7 @@ pub mod parameters;
 pub mod scenarios;
 pub mod scalar;
 pub mod sim;
+pub mod trajectory;
 
 pub use error::Error;
 pub use model::{Model, Outputs, Quantity};

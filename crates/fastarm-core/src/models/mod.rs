@@ -2,3 +2,4 @@
 //! [`crate::Model`], [`crate::Outputs`] and [`crate::parameters::ParameterSet`].
 
 pub mod fivebar;
+pub mod par2;

@@ -1,0 +1,11 @@
+//! Reference trajectories.
+//!
+//! - [`double_s`]: the rest-to-rest jerk-limited double-S time law.
+//! - [`cycle`]: the PAR2 pick-and-place cycle of `[C Table I]`, `[spec par2, trajectory]`, with
+//!   its joint references from the exact geometry.
+
+pub mod cycle;
+pub mod double_s;
+
+pub use cycle::{CycleSettings, PathReport, PickAndPlaceCycle, ReferencePoint, ReferenceSamples};
+pub use double_s::{DoubleS, DoubleSLimits, ProfileSample};
