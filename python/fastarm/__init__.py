@@ -4,10 +4,10 @@ A Rust core (the private module ``fastarm._core``) holds every model and algorit
 package resolves settings, reads and writes files, draws figures and runs experiments.
 """
 
-from . import fivebar
+from . import fivebar, par2
 from .estimation import EstimationResult, estimate
 from ._core import __version__
-from .errors import DataError, FastarmError, InputError, NumericalError, ParameterError
+from .errors import DataError, FastarmError, GeometryError, InputError, NumericalError, ParameterError
 
 MODELS = ("fivebar",)
 
@@ -23,6 +23,7 @@ def simulate(model: str = "fivebar", **settings):
 __all__ = [
     "__version__",
     "fivebar",
+    "par2",
     "MODELS",
     "simulate",
     "estimate",
@@ -32,4 +33,5 @@ __all__ = [
     "InputError",
     "DataError",
     "NumericalError",
+    "GeometryError",
 ]

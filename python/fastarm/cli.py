@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from . import __version__, fivebar
-from .errors import FastarmError
+from .errors import FastarmError, InputError
 
 __all__ = ["main"]
 
@@ -40,6 +40,7 @@ def _parser() -> argparse.ArgumentParser:
     _add_simulate(commands)
     _add_estimate(commands)
     _add_reproduce(commands)
+    _add_trajectory(commands)
     _add_params(commands)
     return parser
 
@@ -63,6 +64,11 @@ def _assignment(text: str) -> tuple[str, float]:
 
 
 def _resolved_parameters(args) -> dict[str, float]:
+    model = getattr(args, "model", "fivebar")
+    if model == "par2":
+        from . import par2
+
+        return par2.parameters(args.params, **dict(args.set))
     return fivebar.parameters(args.params, **dict(args.set))
 
 
@@ -194,6 +200,59 @@ def _reproduce(args) -> int:
     return 0
 
 
+def _add_trajectory(commands) -> None:
+    from .par2 import TABLE_I
+
+    parser = commands.add_parser(
+        "trajectory",
+        help="generate the PAR2 pick-and-place reference trajectory",
+        description="Generate the Table I pick-and-place cycle (go, dwell, back, dwell) with a jerk-limited "
+        "double-S time law on a straight line, mapped exactly to joint references through the inverse geometric "
+        "model, and write t,x,z,dx,dz,ddx,ddz,q1,q2,dq1,dq2,ddq1,ddq2 (SI units: s, m, m/s, m/s², rad, rad/s, rad/s²).",
+    )
+    parser.add_argument("model", choices=["par2"], help="robot model")
+    parser.add_argument("--output", "-o", type=Path, help="CSV file to write")
+    parser.add_argument("--plot", type=Path, metavar="FILE.png", help="draw the path, the robot and the time laws")
+    parser.add_argument("--dt", type=float, default=0.0005, help="sampling period in s (default %(default)s)")
+    parser.add_argument("--cycles", type=int, default=TABLE_I["cycles"], help="number of cycles (default %(default)s)")
+    parser.add_argument("--period", type=float, default=TABLE_I["period"], help="cycle period in s (default %(default)s)")
+    parser.add_argument("--v-max", type=float, default=TABLE_I["max_velocity"], help="speed limit in m/s (default %(default)s)")
+    parser.add_argument("--a-max", type=float, default=TABLE_I["max_acceleration"], help="acceleration limit in m/s² (default %(default)s = 20 G)")
+    parser.add_argument("--j-max", type=float, default=TABLE_I["max_jerk"], help="jerk limit in m/s³ (default %(default)s)")
+    parser.add_argument("--start", type=float, nargs=2, metavar=("X", "Z"), default=TABLE_I["start"], help="start point in m")
+    parser.add_argument("--end", type=float, nargs=2, metavar=("X", "Z"), default=TABLE_I["end"], help="end point in m")
+    _parameter_options(parser)
+    parser.set_defaults(run=_trajectory)
+
+
+def _trajectory(args) -> int:
+    from . import par2
+    from .io.measurements import write_table
+
+    if args.output is None and args.plot is None:
+        raise InputError("nothing to do: give --output FILE.csv and/or --plot FILE.png")
+    params = _resolved_parameters(args)
+    reference = par2.trajectory(
+        args.dt, start=args.start, end=args.end, max_velocity=args.v_max, max_acceleration=args.a_max,
+        max_jerk=args.j_max, period=args.period, cycles=args.cycles, params=params,
+    )
+    report = reference.report
+    print(
+        f"move {report['move_duration'] * 1000:.2f} ms (minimum {report['minimum_move_duration'] * 1000:.2f} ms), "
+        f"cond(J) {report['min_condition_number']:.3f}-{report['max_condition_number']:.3f}, "
+        f"reach margin {report['reach_margin']:.3f} m"
+    )
+    if args.output:
+        write_table(args.output, par2.TRAJECTORY_COLUMNS, reference.table())
+        print(f"wrote {args.output} ({len(reference['t'])} rows)")
+    if args.plot:
+        from .plots import plot_par2_trajectory
+
+        plot_par2_trajectory(reference, args.plot, params)
+        print(f"wrote {args.plot}")
+    return 0
+
+
 def _add_params(commands) -> None:
     parser = commands.add_parser(
         "params",
@@ -201,14 +260,17 @@ def _add_params(commands) -> None:
         description="List the parameters of a model: name, value, unit and meaning. With --params or --set, "
         "the values shown are the resolved ones (and invalid overrides are reported).",
     )
-    parser.add_argument("model", choices=["fivebar"], help="robot model")
+    parser.add_argument("model", choices=["fivebar", "par2"], help="robot model")
     _parameter_options(parser)
     parser.set_defaults(run=_params)
 
 
 def _params(args) -> int:
+    from . import par2
+
     resolved = _resolved_parameters(args)
-    for name, unit, description, _default in fivebar.parameter_table():
+    table = par2.parameter_table() if args.model == "par2" else fivebar.parameter_table()
+    for name, unit, description, _default in table:
         print(f"{name:>5} = {resolved[name]:<10.6g} {unit:<10} {description}")
     return 0
 

@@ -5,7 +5,7 @@ the Python layer raises them for files and arguments. Invalid settings also subc
 ``ValueError`` so that generic code catching ``ValueError`` keeps working.
 """
 
-__all__ = ["FastarmError", "ParameterError", "InputError", "DataError", "NumericalError"]
+__all__ = ["FastarmError", "ParameterError", "InputError", "DataError", "NumericalError", "GeometryError"]
 
 
 class FastarmError(Exception):
@@ -26,3 +26,8 @@ class DataError(FastarmError, ValueError):
 
 class NumericalError(FastarmError, ArithmeticError):
     """A calculation could not be completed, e.g. a covariance that is not positive definite."""
+
+
+class GeometryError(FastarmError, ValueError):
+    """A point is unreachable, outside the robot's working mode, or within the margin of a
+    singularity (names the point and the singularity)."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -72,4 +73,56 @@ def plot_estimates(simulation: FiveBarSimulation, runs: dict, quantity: str, tit
     axes[0].set_ylabel(quantity)
     axes[1].legend(loc="best", fontsize=8)
     figure.suptitle(title)
+    save_figure(figure, path)
+
+
+def plot_par2_trajectory(trajectory, path, params: dict | None = None) -> None:
+    """The pick-and-place reference: the Cartesian path with the robot drawn in a few poses,
+    the Cartesian time laws, and the articular references."""
+    from .par2 import pose
+
+    t = trajectory["t"]
+    figure, axes = plt.subplots(2, 2, figsize=(12, 8), constrained_layout=True)
+    robot = axes[0, 0]
+    robot.plot(trajectory["x"], trajectory["z"], color="black", lw=2, label="platform path")
+    moving = np.flatnonzero(np.hypot(trajectory["dx"], trajectory["dz"]) > 0)
+    picks = [0, moving[len(moving) // 8] if moving.size else 0, int(np.argmax(trajectory["x"]))]
+    for index, colour in zip(picks, ("tab:blue", "tab:orange", "tab:green")):
+        a1, b1, a2, b2, p = pose(trajectory["q1"][index], trajectory["q2"][index], params)
+        for chain in ((a1, b1, p), (a2, b2, p)):
+            xs, zs = zip(*chain)
+            robot.plot(xs, zs, "-o", color=colour, ms=4, lw=1.5)
+        robot.plot([], [], color=colour, label=f"t = {t[index]:.3f} s")
+    robot.plot([-0.15, 0.15], [0, 0], color="0.3", lw=4)
+    robot.set_aspect("equal")
+    robot.set_xlabel("x [m]")
+    robot.set_ylabel("z [m]")
+    robot.set_title("Cartesian path and robot poses")
+    robot.legend(fontsize=8, loc="upper right")
+    speed = np.hypot(trajectory["dx"], trajectory["dz"])
+    acceleration = np.hypot(trajectory["ddx"], trajectory["ddz"]) / 9.81
+    axes[0, 1].plot(t, trajectory["x"], label="x [m]")
+    axes[0, 1].plot(t, speed / 10, label="|v| / 10 [m/s]")
+    axes[0, 1].plot(t, acceleration / 20, label="|a| / 20 [G]")
+    axes[0, 1].set_title("Cartesian time law (normalised: 1 = 10 m/s, 20 G)")
+    axes[1, 0].plot(t, np.degrees(trajectory["q1"]), label="q1")
+    axes[1, 0].plot(t, np.degrees(trajectory["q2"]), label="q2")
+    axes[1, 0].set_ylabel("joint angle [deg]")
+    axes[1, 0].set_title("Articular references q_d")
+    axes[1, 1].plot(t, trajectory["dq1"], label="dq1 [rad/s]")
+    axes[1, 1].plot(t, trajectory["dq2"], label="dq2 [rad/s]")
+    axes[1, 1].plot(t, trajectory["ddq1"] / 30, label="ddq1 / 30 [rad/s²]", lw=0.8)
+    axes[1, 1].plot(t, trajectory["ddq2"] / 30, label="ddq2 / 30 [rad/s²]", lw=0.8)
+    axes[1, 1].set_title("Articular velocity and acceleration references")
+    for axis in (axes[0, 1], axes[1, 0], axes[1, 1]):
+        axis.set_xlabel("t [s]")
+        axis.grid(alpha=0.3)
+        axis.legend(fontsize=8)
+    report = trajectory.report
+    figure.suptitle(
+        f"PAR2 pick-and-place (Table I): move {report['move_duration'] * 1000:.1f} ms "
+        f"(minimum {report['minimum_move_duration'] * 1000:.1f} ms), cond(J) "
+        f"{report['min_condition_number']:.2f}-{report['max_condition_number']:.2f}, "
+        f"reach margin {report['reach_margin']:.3f} m"
+    )
     save_figure(figure, path)

@@ -10,6 +10,7 @@ fn class_name(error: &Error) -> &'static str {
         Error::Parameter(_) => "ParameterError",
         Error::Input(_) => "InputError",
         Error::Numerical(_) => "NumericalError",
+        Error::Geometry(_) => "GeometryError",
         _ => "FastarmError",
     }
 }

@@ -7,6 +7,7 @@ mod convert;
 mod estimate;
 mod errors;
 mod fivebar;
+mod par2;
 
 use pyo3::prelude::*;
 
@@ -15,5 +16,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     fivebar::register(m)?;
     estimate::register(m)?;
+    par2::register(m)?;
     Ok(())
 }
