@@ -120,13 +120,17 @@ def _add_estimate(commands) -> None:
     parser = commands.add_parser(
         "estimate",
         help="estimate velocity, acceleration and jerk from a measurement log",
-        description="Run an EKF or UKF over a measurement CSV (columns t,q_l1,q_l2,dq_l1,dq_l2 and optionally "
-        "u1,u2; other columns are ignored; an empty cell is a missing value) and write, for each of q_l1,q_l2,"
+        description="Run an EKF or UKF over a measurement log (CSV or Parquet with columns t,q_l1,q_l2,dq_l1,dq_l2 "
+        "and optionally u1,u2; other columns are ignored; an empty cell is a missing value; or the JointState topic "
+        "of a ROS 2 bag, see --topic and --joints) and write, for each of q_l1,q_l2,"
         "q_m1,q_m2,dq_l1,dq_l2,dq_m1,dq_m2,ddq_l1,ddq_l2,dddq_l1,dddq_l2, the estimate and <name>_std, then nis. "
         "Every setting defaults to the paper's.",
     )
-    parser.add_argument("input", type=Path, help="measurement CSV")
-    parser.add_argument("--output", "-o", required=True, type=Path, help="CSV file to write")
+    parser.add_argument("input", type=Path, help="measurement log: .csv, .parquet, or a ROS 2 bag (its folder, a .db3 or .mcap file)")
+    parser.add_argument("--output", "-o", required=True, type=Path, help="file to write, .csv or .parquet")
+    parser.add_argument("--topic", help="bags only: the sensor_msgs/msg/JointState topic (default /joint_states)")
+    parser.add_argument("--joints", type=lambda text: [name.strip() for name in text.split(",")], metavar="NAME,NAME",
+                        help="bags only, required: the bag's names of the joints of link 1 and link 2, in this order")
     parser.add_argument("--model", choices=["fivebar"], default="fivebar", help="robot model (default %(default)s)")
     parser.add_argument("--filter", choices=FILTERS, default="ukf", help="ukf is the paper's augmented UKF (default %(default)s)")
     parser.add_argument("--formulation", choices=FORMULATIONS, default="consistent", help="default %(default)s")
@@ -138,6 +142,8 @@ def _add_estimate(commands) -> None:
     parser.add_argument("--beta", type=float, help="UKF β (default 2)")
     parser.add_argument("--kappa", type=float, help="UKF κ (default 0)")
     parser.add_argument("--repair", choices=REPAIR_POLICIES, default="jitter", help="covariance repair policy (default %(default)s)")
+    parser.add_argument("--gate", type=float, metavar="CHI2", help="reject a measurement component whose ν²/S exceeds CHI2 "
+                        "(1 degree of freedom; 25 = 5 standard deviations); default: no gate")
     _parameter_options(parser)
     parser.set_defaults(run=_estimate)
 
@@ -146,24 +152,27 @@ def _estimate(args) -> int:
     import numpy as np
 
     from .estimation import estimate
-    from .io.measurements import read_measurements, write_table
+    from .io.logs import output_format, read_log, write_log
 
-    log = read_measurements(args.input)
+    output_format(args.output)
+    log = read_log(args.input, topic=args.topic, joints=args.joints)
     result = estimate(
         args.model, args.filter, args.formulation, t=log.t, z=log.z, u=log.u, init=args.init,
         P0=args.p0_diag, Q=args.q_diag, R=args.r_diag, alpha=args.alpha, beta=args.beta, kappa=args.kappa,
-        repair=args.repair, params=_resolved_parameters(args),
+        repair=args.repair, gate=args.gate, params=_resolved_parameters(args),
     )
     header = ["t"]
     columns = [result.t]
     for i, name in enumerate(fivebar.QUANTITIES):
         header += [name, f"{name}_std"]
         columns += [result.estimates[:, i], result.std[:, i]]
-    write_table(args.output, [*header, "nis"], np.column_stack([*columns, result.nis]))
+    write_log(args.output, [*header, "nis"], np.column_stack([*columns, result.nis]))
     d = result.diagnostics
     print(
         f"wrote {args.output} ({len(result.t)} rows; {args.filter}, {args.formulation} formulation; "
-        f"covariance repairs {d['repairs']}, skipped updates {d['skipped_updates']})"
+        f"covariance repairs {d['repairs']}, skipped updates {d['skipped_updates']}, "
+        f"rejected outliers {d['rejected_components']})"
+        + (f"; {log.reordered} messages reordered by header stamp" if log.reordered else "")
     )
     return 0
 

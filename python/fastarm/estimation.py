@@ -23,10 +23,11 @@ FILTERS = ("ekf", "ukf", "ukf-additive")
 FORMULATIONS = ("paper", "consistent")
 """``paper``: the 12-state model (2.5); ``consistent``: 8 states, acceleration and jerk derived."""
 INITIALISATIONS = ("paper", "first-measurement")
-REPAIR_POLICIES = ("error", "jitter", "clamp")
+REPAIR_POLICIES = ("error", "jitter", "clamp", "nearest")
 """What a filter does when a Cholesky factorisation fails: raise :class:`NumericalError`, add
-a growing diagonal jitter, or clamp the eigenvalues to a small positive floor. Every repair is
-counted in :attr:`EstimationResult.diagnostics`."""
+a growing diagonal jitter, clamp the eigenvalues to a small positive floor, or take Higham's
+nearest positive semi-definite matrix (plus the smallest shift Cholesky needs). Every repair
+is counted in :attr:`EstimationResult.diagnostics`."""
 
 STATES = {"paper": 12, "consistent": 8}
 
@@ -45,7 +46,8 @@ class EstimationResult:
     innovation: (n, 4) measurement innovations (NaN where the measurement was missing).
     nis: (n,) normalised innovation squared (NaN where the update was skipped).
     diagnostics: ``repairs`` (covariance repairs made), ``largest_correction`` (largest
-        Frobenius norm of a repair), ``skipped_updates`` (rows without any measurement).
+        Frobenius norm of a repair), ``skipped_updates`` (rows without any usable measurement),
+        ``rejected_components`` (outliers rejected by the gate).
     settings: the resolved settings (filter, formulation, x0, P0, Q, R, alpha, beta, kappa, ...).
     """
 
@@ -81,6 +83,7 @@ def estimate(
     beta: float | None = None,
     kappa: float | None = None,
     repair: str = "jitter",
+    gate: float | None = None,
     params: fivebar.ParameterSource = None,
 ) -> EstimationResult:
     """Run a filter over a measurement log.
@@ -103,6 +106,10 @@ def estimate(
         (3.8) (their first 8 entries for the consistent formulation).
     alpha, beta, kappa: unscented transform parameters; default the paper's 0.001, 2, 0.
     repair: one of :data:`REPAIR_POLICIES`.
+    gate: innovation gate, a χ² threshold (1 degree of freedom) on each component's normalised
+        innovation ν²/S; a component above it is rejected as an outlier and treated as missing
+        (counted in ``diagnostics["rejected_components"]``). 25 rejects beyond 5 standard
+        deviations. Default: no gate.
     params: five-bar parameters, as for :func:`fastarm.fivebar.parameters`.
     """
     if model != "fivebar":
@@ -130,12 +137,13 @@ def estimate(
         "beta": paper["beta"] if beta is None else float(beta),
         "kappa": paper["kappa"] if kappa is None else float(kappa),
         "repair": repair,
+        "gate": None if gate is None else float(gate),
         "parameters": fivebar.parameters(params),
     }
     out = _core.fivebar_estimate(
         filter, formulation, t, z, u, settings["x0"], settings["P0"], settings["Q"], settings["R"],
         settings["alpha"], settings["beta"], settings["kappa"], repair, init == "first-measurement",
-        settings["parameters"],
+        settings["gate"], settings["parameters"],
     )
     return EstimationResult(
         t=t,

@@ -33,6 +33,9 @@
 // `repair` value: clamp eigenvalues to a small positive floor.
 #define FASTARM_REPAIR_CLAMP 2
 
+// `repair` value: Higham's nearest positive semi-definite matrix plus the smallest shift.
+#define FASTARM_REPAIR_NEAREST 3
+
 // Number of estimated quantities: q_l1, q_l2, q_m1, q_m2, dq_l1, dq_l2, dq_m1, dq_m2, ddq_l1,
 // ddq_l2, dddq_l1, dddq_l2.
 #define FASTARM_FIVEBAR_QUANTITIES 12
@@ -85,6 +88,10 @@ typedef struct {
   double beta;
   // Unscented κ.
   double kappa;
+  // Innovation gate: χ² threshold (1 degree of freedom) per measurement component above
+  // which the component is rejected as an outlier (re-opened after 10 rejections in a row);
+  // 0 disables the gate.
+  double innovation_gate;
   // Initial state x0, or NULL.
   const double *initial_state;
   // Length of `initial_state`.
@@ -119,8 +126,10 @@ typedef struct {
   uint64_t repairs;
   // Largest repair correction (Frobenius norm).
   double largest_correction;
-  // Updates skipped because every measurement was missing.
+  // Updates skipped because every measurement was missing or rejected.
   uint64_t skipped_updates;
+  // Measurement components rejected by the innovation gate since creation or reset.
+  uint64_t rejected_components;
 } FastarmFiveBarEstimate;
 
 #ifdef __cplusplus
@@ -132,7 +141,8 @@ extern "C" {
 const char *fastarm_last_error_message(void);
 
 // Fills `config` with the paper's settings: augmented UKF, consistent formulation, jitter
-// repair, α = 0.001, β = 2, κ = 0, and NULL arrays (the paper's x0, P0, Q, R).
+// repair, α = 0.001, β = 2, κ = 0, no innovation gate, and NULL arrays (the paper's x0, P0,
+// Q, R).
 FastarmStatus fastarm_fivebar_estimator_default_config(FastarmFiveBarEstimatorConfig *config);
 
 // Creates an estimator on the paper's robot (Tables 1 and 2) and writes its handle to `out`.

@@ -8,7 +8,7 @@
 use fastarm_core::Error;
 use fastarm_core::estimate::fivebar::{consistent_settings, paper_settings};
 use fastarm_core::estimate::{
-    AugmentedUnscentedKalmanFilter, ExtendedKalmanFilter, Filter, FilterSettings, RepairPolicy,
+    AugmentedUnscentedKalmanFilter, ExtendedKalmanFilter, Filter, FilterSettings, InnovationGate, RepairPolicy,
     UnscentedKalmanFilter, UnscentedScaling,
 };
 use fastarm_core::models::fivebar::{FiveBarConsistent, FiveBarPaper};
@@ -33,6 +33,8 @@ pub const FASTARM_REPAIR_ERROR: i32 = 0;
 pub const FASTARM_REPAIR_JITTER: i32 = 1;
 /// `repair` value: clamp eigenvalues to a small positive floor.
 pub const FASTARM_REPAIR_CLAMP: i32 = 2;
+/// `repair` value: Higham's nearest positive semi-definite matrix plus the smallest shift.
+pub const FASTARM_REPAIR_NEAREST: i32 = 3;
 /// Number of estimated quantities: q_l1, q_l2, q_m1, q_m2, dq_l1, dq_l2, dq_m1, dq_m2, ddq_l1,
 /// ddq_l2, dddq_l1, dddq_l2.
 pub const FASTARM_FIVEBAR_QUANTITIES: usize = 12;
@@ -61,6 +63,10 @@ pub struct FastarmFiveBarEstimatorConfig {
     pub beta: f64,
     /// Unscented κ.
     pub kappa: f64,
+    /// Innovation gate: χ² threshold (1 degree of freedom) per measurement component above
+    /// which the component is rejected as an outlier (re-opened after 10 rejections in a row);
+    /// 0 disables the gate.
+    pub innovation_gate: f64,
     /// Initial state x0, or NULL.
     pub initial_state: *const f64,
     /// Length of `initial_state`.
@@ -97,8 +103,10 @@ pub struct FastarmFiveBarEstimate {
     pub repairs: u64,
     /// Largest repair correction (Frobenius norm).
     pub largest_correction: f64,
-    /// Updates skipped because every measurement was missing.
+    /// Updates skipped because every measurement was missing or rejected.
     pub skipped_updates: u64,
+    /// Measurement components rejected by the innovation gate since creation or reset.
+    pub rejected_components: u64,
 }
 
 /// An estimator created by `fastarm_fivebar_estimator_create` (opaque).
@@ -172,6 +180,7 @@ where
             repairs: diagnostics.repairs(),
             largest_correction: diagnostics.largest_correction(),
             skipped_updates: diagnostics.skipped_updates,
+            rejected_components: diagnostics.rejected_components,
         })
     }
 
@@ -190,7 +199,8 @@ where
 }
 
 /// Fills `config` with the paper's settings: augmented UKF, consistent formulation, jitter
-/// repair, α = 0.001, β = 2, κ = 0, and NULL arrays (the paper's x0, P0, Q, R).
+/// repair, α = 0.001, β = 2, κ = 0, no innovation gate, and NULL arrays (the paper's x0, P0,
+/// Q, R).
 #[unsafe(no_mangle)]
 pub extern "C" fn fastarm_fivebar_estimator_default_config(config: *mut FastarmFiveBarEstimatorConfig) -> FastarmStatus {
     guard(|| {
@@ -204,6 +214,7 @@ pub extern "C" fn fastarm_fivebar_estimator_default_config(config: *mut FastarmF
             alpha,
             beta,
             kappa,
+            innovation_gate: 0.0,
             initial_state: std::ptr::null(),
             initial_state_len: 0,
             initial_covariance: std::ptr::null(),
@@ -245,9 +256,11 @@ unsafe fn settings<const NX: usize, const NN: usize>(
         FASTARM_REPAIR_ERROR => RepairPolicy::Error,
         FASTARM_REPAIR_JITTER => RepairPolicy::jitter(),
         FASTARM_REPAIR_CLAMP => RepairPolicy::clamp_eigenvalues(),
+        FASTARM_REPAIR_NEAREST => RepairPolicy::NearestPositiveDefinite,
         other => return Err(Error::Input(format!("repair = {other}: use a FASTARM_REPAIR_* value")).into()),
     };
-    Ok(s.with_repair(repair))
+    let gate = (config.innovation_gate != 0.0).then(|| InnovationGate::new(config.innovation_gate));
+    Ok(s.with_repair(repair).with_innovation_gate(gate))
 }
 
 fn session<M, const NX: usize, const S: usize, const L: usize, const SA: usize>(

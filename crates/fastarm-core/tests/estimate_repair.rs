@@ -13,7 +13,12 @@ use fastarm_core::estimate::{Diagnostics, Estimate, Filter, RepairPolicy, Unscen
 use fastarm_core::models::fivebar::FiveBarConsistent;
 use nalgebra::{SMatrix, SVector, matrix};
 
-const POLICIES: [RepairPolicy; 3] = [RepairPolicy::Error, RepairPolicy::jitter(), RepairPolicy::clamp_eigenvalues()];
+const POLICIES: [RepairPolicy; 4] = [
+    RepairPolicy::Error,
+    RepairPolicy::jitter(),
+    RepairPolicy::clamp_eigenvalues(),
+    RepairPolicy::NearestPositiveDefinite,
+];
 
 #[test]
 fn factorise_follows_each_policy() {
@@ -57,6 +62,24 @@ fn clamping_changes_less_than_jitter_on_one_bad_direction() {
     let clamp = factorise(&m, &RepairPolicy::clamp_eigenvalues(), "m").unwrap().repair.unwrap();
     let jitter = factorise(&m, &RepairPolicy::jitter(), "m").unwrap().repair.unwrap();
     assert!(clamp.correction < jitter.correction, "{clamp:?} vs {jitter:?}");
+}
+
+#[test]
+fn higham_nearest_is_the_frobenius_projection_onto_the_semidefinite_cone() {
+    // For a symmetric matrix the nearest PSD matrix clips the negative eigenvalues to zero: its
+    // distance is the norm of the negative part, here |−2| in one direction, up to the tiny shift
+    // that Cholesky needs; and no policy changes the matrix less.
+    let rotation = nalgebra::Rotation3::from_euler_angles(0.3, -0.7, 1.1).into_inner();
+    let m = rotation * SMatrix::<f64, 3, 3>::from_diagonal(&SVector::from([5.0, -2.0, 1.0])) * rotation.transpose();
+    let nearest = factorise(&m, &RepairPolicy::NearestPositiveDefinite, "m").unwrap();
+    let correction = nearest.repair.unwrap().correction;
+    assert!((correction - 2.0).abs() < 1e-12, "correction {correction}");
+    for policy in [RepairPolicy::jitter(), RepairPolicy::clamp_eigenvalues()] {
+        let other = factorise(&m, &policy, "m").unwrap().repair.unwrap().correction;
+        assert!(correction <= other + 1e-12, "{policy:?} changed {other} < {correction}");
+    }
+    let smallest = nalgebra::SymmetricEigen::new(nearest.matrix).eigenvalues.min();
+    assert!(smallest > 0.0 && smallest < 1e-12, "smallest eigenvalue {smallest}");
 }
 
 /// A covariance of the 8-state model that is symmetric but indefinite, with the link angle

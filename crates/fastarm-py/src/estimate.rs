@@ -2,7 +2,7 @@
 
 use fastarm_core::estimate::fivebar::initial_state_from_measurement;
 use fastarm_core::estimate::{
-    AugmentedUnscentedKalmanFilter, ExtendedKalmanFilter, Filter, FilterRun, FilterSettings, RepairPolicy,
+    AugmentedUnscentedKalmanFilter, ExtendedKalmanFilter, Filter, FilterRun, FilterSettings, InnovationGate, RepairPolicy,
     UnscentedKalmanFilter, UnscentedScaling, run_filter,
 };
 use fastarm_core::models::fivebar::{FiveBar, FiveBarConsistent, FiveBarPaper, FiveBarParameters};
@@ -33,14 +33,17 @@ struct Choice<'a> {
     scaling: UnscentedScaling,
     repair: RepairPolicy,
     from_first_measurement: bool,
+    gate: Option<f64>,
 }
 
 /// Runs `filter` (`ekf`, `ukf` = augmented, `ukf-additive`) on the five-bar `formulation`
 /// (`paper`, `consistent`). Covariances are full matrices; `x0` is used as given, or with its
-/// measured components replaced by the first row's when `from_first_measurement`.
+/// measured components replaced by the first row's when `from_first_measurement`; `gate` is the
+/// innovation gate's χ² threshold per component (None: no gate).
 #[pyfunction]
 #[pyo3(signature = (
-    filter, formulation, t, z, u, x0, p0, q, r, alpha, beta, kappa, repair, from_first_measurement, parameters=None
+    filter, formulation, t, z, u, x0, p0, q, r, alpha, beta, kappa, repair, from_first_measurement, gate=None,
+    parameters=None
 ))]
 #[allow(clippy::too_many_arguments)]
 fn fivebar_estimate<'py>(
@@ -59,6 +62,7 @@ fn fivebar_estimate<'py>(
     kappa: f64,
     repair: &str,
     from_first_measurement: bool,
+    gate: Option<f64>,
     parameters: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let p: FiveBarParameters = crate::convert::parameters(py, None, parameters)?;
@@ -69,6 +73,7 @@ fn fivebar_estimate<'py>(
         scaling: UnscentedScaling { alpha, beta, kappa },
         repair: RepairPolicy::by_name(repair).py(py)?,
         from_first_measurement,
+        gate,
     };
     match formulation {
         "paper" => {
@@ -110,7 +115,7 @@ where
             settings.initial_state = initial_state_from_measurement(&settings.initial_state, first);
         }
     }
-    let settings = settings.with_repair(choice.repair);
+    let settings = settings.with_repair(choice.repair).with_innovation_gate(choice.gate.map(InnovationGate::new));
     match choice.filter {
         "ekf" => execute(py, ExtendedKalmanFilter::new(settings).py(py)?, model, log),
         "ukf" => execute(py, AugmentedUnscentedKalmanFilter::<NX, 4, L, SA>::new(settings, choice.scaling).py(py)?, model, log),
@@ -142,6 +147,8 @@ fn pack<'py, const NX: usize>(py: Python<'py>, run: &FilterRun<NX, 4, 12>) -> Py
     diagnostics.set_item("repairs", d.repairs())?;
     diagnostics.set_item("largest_correction", d.largest_correction())?;
     diagnostics.set_item("skipped_updates", d.skipped_updates)?;
+    diagnostics.set_item("rejected_components", d.rejected_components)?;
+    diagnostics.set_item("gate_reopenings", d.gate_reopenings)?;
     diagnostics.set_item("state_covariance_repairs", d.state_covariance.count)?;
     diagnostics.set_item("innovation_covariance_repairs", d.innovation_covariance.count)?;
     diagnostics.set_item("output_covariance_repairs", d.output_covariance.count)?;

@@ -1,18 +1,24 @@
 """Measurement logs as CSV: the format written by ``fastarm simulate`` and read by
-``fastarm estimate``.
+``fastarm estimate``; and the validation every log reader ends in.
 
 Columns: ``t`` (s, strictly increasing), the model's measurement columns (five-bar:
 ``q_l1, q_l2, dq_l1, dq_l2``), optionally the input columns (``u1, u2``), then any other
 columns (``true_*`` truth columns are carried along and ignored by estimators). An empty cell
 is a missing value (NaN). Numbers are written with 17 significant digits, so a file
 round-trips exactly.
+
+Every reader (CSV here, Parquet in :mod:`fastarm.io.parquet`, ROS 2 bags in
+:mod:`fastarm.io.rosbag`) turns its file into named float columns and ends in
+:func:`from_columns`, so the same rules hold for every format.
 """
 
 from __future__ import annotations
 
+import array
 import csv
 import math
 import os
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,17 +28,105 @@ from ..errors import DataError
 from ..fivebar import INPUT_COLUMNS, MEASUREMENT_COLUMNS, TRUTH_COLUMNS, FiveBarSimulation
 from .atomic import atomic_output
 
-__all__ = ["Measurements", "read_measurements", "write_simulation"]
+__all__ = ["Measurements", "check_columns", "from_columns", "read_measurements", "write_simulation", "write_table"]
 
 
 @dataclass(frozen=True)
 class Measurements:
-    """A measurement log: times, measurements (NaN = missing), inputs if present, extra columns."""
+    """A measurement log.
+
+    Attributes
+    ----------
+    t: (n,) sample times in s, finite and strictly increasing.
+    z: (n, m) measurements in the order of the reader's ``measurement_columns``; NaN = missing.
+    u: (n, k) inputs in the order of ``input_columns``, or None when the log has none.
+    extra: every other column of the file by name, (n,) each (truth columns, for instance).
+    reordered: number of samples the reader moved to put the times in order; only ROS 2 bags
+        are sorted (by header stamp), CSV and Parquet logs must already be in order (0).
+    """
 
     t: np.ndarray
     z: np.ndarray
     u: np.ndarray | None
     extra: dict[str, np.ndarray]
+    reordered: int = 0
+
+
+Place = Callable[[int, str], str]
+"""``place(row, column)`` names a cell for an error message, e.g. ``"run.csv, line 3, column 'q_l2'"``."""
+
+
+def check_columns(source: str, names: Sequence[str], required: Sequence[str]) -> None:
+    """Check a log's column names before its data are read.
+
+    Parameters
+    ----------
+    source: the file, as it is to appear in error messages.
+    names: the column names found, in file order.
+    required: the names that must be present.
+
+    Raises :class:`fastarm.DataError` naming the missing or the duplicated columns.
+    """
+    missing = [name for name in required if name not in names]
+    if missing:
+        raise DataError(f"{source}: missing column(s) {', '.join(missing)} (found: {','.join(names)})")
+    duplicated = sorted({name for name in names if list(names).count(name) > 1})
+    if duplicated:
+        raise DataError(f"{source}: duplicated column(s) {', '.join(duplicated)}")
+
+
+def from_columns(
+    source: str,
+    columns: Mapping[str, np.ndarray],
+    place: Place,
+    measurement_columns: Sequence[str] = MEASUREMENT_COLUMNS,
+    input_columns: Sequence[str] = INPUT_COLUMNS,
+    reordered: int = 0,
+) -> Measurements:
+    """Validate named float columns and pack them as :class:`Measurements`.
+
+    Parameters
+    ----------
+    source: the file, as it is to appear in error messages.
+    columns: (n,) float arrays by column name, in file order; NaN is a missing value.
+    place: names a cell in error messages, ``place(row, column)`` with the 0-based row.
+    measurement_columns: the columns of ``z``, in order; required.
+    input_columns: the columns of ``u``, in order; ``u`` is None unless all are present.
+    reordered: passed on to :attr:`Measurements.reordered`.
+
+    Raises :class:`fastarm.DataError` for: a missing required column, no rows, an infinite
+    value in any column, and a time that is missing, NaN or not greater than the previous one.
+    The first offending cell in row order is named.
+    """
+    names = list(columns)
+    check_columns(source, names, ("t", *measurement_columns))
+    n = len(columns["t"])
+    if n == 0:
+        raise DataError(f"{source}: no data rows")
+    infinite = [(int(rows[0]), j) for j, name in enumerate(names) if (rows := np.flatnonzero(np.isinf(columns[name]))).size]
+    if infinite:
+        row, j = min(infinite)
+        value = float(columns[names[j]][row])
+        raise DataError(f"{place(row, names[j])}: {str(value)!r} is infinite")
+    t = np.asarray(columns["t"], dtype=np.float64)
+    not_finite = np.flatnonzero(~np.isfinite(t))
+    not_increasing = np.flatnonzero(t[1:] <= t[:-1]) + 1
+    first_not_finite = int(not_finite[0]) if not_finite.size else n
+    first_not_increasing = int(not_increasing[0]) if not_increasing.size else n
+    if first_not_finite < min(first_not_increasing, n):
+        raise DataError(f"{place(first_not_finite, 't')}: the time must be a finite number, found empty or NaN")
+    if first_not_increasing < n:
+        i = first_not_increasing
+        raise DataError(f"{place(i, 't')}: time {float(t[i])!r} is not greater than the previous {float(t[i - 1])!r}")
+    has_inputs = bool(input_columns) and all(name in columns for name in input_columns)
+    used = {"t", *measurement_columns, *(input_columns if has_inputs else ())}
+    return Measurements(
+        t=np.array(t),
+        z=np.column_stack([np.asarray(columns[name], dtype=np.float64) for name in measurement_columns]),
+        u=np.column_stack([np.asarray(columns[name], dtype=np.float64) for name in input_columns]) if has_inputs else None,
+        extra={name: np.asarray(values, dtype=np.float64) for name, values in columns.items() if name not in used},
+        reordered=reordered,
+    )
 
 
 def write_simulation(path: str | os.PathLike[str], simulation: FiveBarSimulation) -> None:
@@ -42,8 +136,15 @@ def write_simulation(path: str | os.PathLike[str], simulation: FiveBarSimulation
     write_table(path, header, table)
 
 
-def write_table(path: str | os.PathLike[str], header, table: np.ndarray) -> None:
-    """Write a numeric table as CSV (NaN as an empty cell), atomically."""
+def write_table(path: str | os.PathLike[str], header: Sequence[str], table: np.ndarray) -> None:
+    """Write a numeric table as CSV (NaN as an empty cell, 17 significant digits), atomically.
+
+    Parameters
+    ----------
+    path: the CSV file to write; replaced only once it is complete.
+    header: the column names, one per column of ``table``.
+    table: (n, len(header)) numbers.
+    """
     with atomic_output(path) as stream:
         stream.write(",".join(header) + "\n")
         for row in table:
@@ -52,52 +153,51 @@ def write_table(path: str | os.PathLike[str], header, table: np.ndarray) -> None
 
 def read_measurements(
     path: str | os.PathLike[str],
-    measurement_columns=MEASUREMENT_COLUMNS,
-    input_columns=INPUT_COLUMNS,
+    measurement_columns: Sequence[str] = MEASUREMENT_COLUMNS,
+    input_columns: Sequence[str] = INPUT_COLUMNS,
 ) -> Measurements:
-    """Read and validate a measurement CSV.
+    """Read and validate a measurement CSV, row by row (only the numbers are kept in memory).
+
+    Parameters
+    ----------
+    path: the CSV file.
+    measurement_columns: the columns of ``z``, in order; required.
+    input_columns: the columns of ``u``, in order; ``u`` is None unless all are present.
 
     Raises :class:`fastarm.DataError` naming the file, the line and the column for: a missing
-    file, an empty file, missing columns, a row of the wrong length, a cell that is not a
-    number, an infinite value, a missing or non-finite time, and a time not greater than the
-    previous one.
+    file, an empty file, missing or duplicated columns, a row of the wrong length, a cell that
+    is not a number, an infinite value, a missing or non-finite time, and a time not greater
+    than the previous one.
     """
     path = Path(path)
     try:
         with path.open(newline="", encoding="utf-8") as stream:
-            rows = list(csv.reader(stream))
+            rows = csv.reader(stream)
+            header = [cell.strip() for cell in next(rows, [])]
+            required = ("t", *measurement_columns)
+            if not any(header):
+                raise DataError(f"{path}: empty file; expected a header line with the columns {','.join(required)}")
+            check_columns(str(path), header, required)
+            values = array.array("d")
+            lines = array.array("q")
+            for line, row in enumerate(rows, start=2):
+                if not any(cell.strip() for cell in row):
+                    continue
+                if len(row) != len(header):
+                    raise DataError(f"{path}, line {line}: {len(row)} cells, the header has {len(header)}")
+                values.extend(_number(cell, path, line, name) for cell, name in zip(row, header))
+                lines.append(line)
     except FileNotFoundError:
         raise DataError(f"{path}: no such file") from None
     except (OSError, UnicodeDecodeError, csv.Error) as error:
         raise DataError(f"{path}: cannot read ({error})") from None
-    required = ("t", *measurement_columns)
-    if not rows or not any(cell.strip() for cell in rows[0]):
-        raise DataError(f"{path}: empty file; expected a header line with the columns {','.join(required)}")
-    header = [cell.strip() for cell in rows[0]]
-    missing = [name for name in required if name not in header]
-    if missing:
-        raise DataError(f"{path}: missing column(s) {', '.join(missing)} (found: {','.join(header)})")
-    duplicated = sorted({name for name in header if header.count(name) > 1})
-    if duplicated:
-        raise DataError(f"{path}: duplicated column(s) {', '.join(duplicated)}")
-    body = [(line, row) for line, row in enumerate(rows[1:], start=2) if any(cell.strip() for cell in row)]
-    if not body:
+    if not lines:
         raise DataError(f"{path}: no data rows after the header")
-    table = np.empty((len(body), len(header)))
-    for i, (line, row) in enumerate(body):
-        if len(row) != len(header):
-            raise DataError(f"{path}, line {line}: {len(row)} cells, the header has {len(header)}")
-        for j, cell in enumerate(row):
-            table[i, j] = _number(cell, path, line, header[j])
-    column = {name: table[:, header.index(name)] for name in header}
-    _check_time(column["t"], path, [line for line, _ in body])
-    has_inputs = bool(input_columns) and all(name in header for name in input_columns)
-    used = {"t", *measurement_columns, *(input_columns if has_inputs else ())}
-    return Measurements(
-        t=column["t"].copy(),
-        z=np.column_stack([column[name] for name in measurement_columns]),
-        u=np.column_stack([column[name] for name in input_columns]) if has_inputs else None,
-        extra={name: values for name, values in column.items() if name not in used},
+    table = np.frombuffer(values, dtype=np.float64).reshape(len(lines), len(header))
+    columns = {name: table[:, j] for j, name in enumerate(header)}
+    return from_columns(
+        str(path), columns, lambda row, name: f"{path}, line {lines[row]}, column '{name}'",
+        measurement_columns, input_columns,
     )
 
 
@@ -106,22 +206,6 @@ def _number(cell: str, path: Path, line: int, name: str) -> float:
     if not text:
         return math.nan
     try:
-        value = float(text)
+        return float(text)
     except ValueError:
         raise DataError(f"{path}, line {line}, column '{name}': {text!r} is not a number") from None
-    if math.isinf(value):
-        raise DataError(f"{path}, line {line}, column '{name}': {text!r} is infinite")
-    if math.isnan(value):
-        return math.nan
-    return value
-
-
-def _check_time(t: np.ndarray, path: Path, lines: list[int]) -> None:
-    for i, value in enumerate(t):
-        if not math.isfinite(value):
-            raise DataError(f"{path}, line {lines[i]}, column 't': the time must be a finite number, found empty or NaN")
-        if i and value <= t[i - 1]:
-            raise DataError(
-                f"{path}, line {lines[i]}, column 't': time {float(value)!r} is not greater than the previous "
-                f"{float(t[i - 1])!r}"
-            )

@@ -5,7 +5,7 @@ use nalgebra::{SMatrix, SVector};
 use num_dual::{DualSVec64, jacobian};
 
 use crate::error::Error;
-use crate::estimate::measurement::{MeasurementMask, UpdateReport, correction};
+use crate::estimate::measurement::{GateMemory, MeasurementMask, UpdateReport, correction};
 use crate::estimate::settings::{FilterSettings, ValidatedSettings};
 use crate::estimate::sigma_points::Moments;
 use crate::estimate::symmetric::{require_finite_and_symmetric, require_finite_vector, symmetrise};
@@ -21,6 +21,7 @@ pub struct ExtendedKalmanFilter<const NX: usize, const NZ: usize> {
     state: SVector<f64, NX>,
     covariance: SMatrix<f64, NX, NX>,
     diagnostics: Diagnostics,
+    gate_memory: GateMemory<NZ>,
 }
 
 impl<const NX: usize, const NZ: usize> ExtendedKalmanFilter<NX, NZ> {
@@ -37,6 +38,7 @@ impl<const NX: usize, const NZ: usize> ExtendedKalmanFilter<NX, NZ> {
             covariance: settings.settings.initial_covariance,
             settings,
             diagnostics: Diagnostics::default(),
+            gate_memory: GateMemory::default(),
         })
     }
 
@@ -96,15 +98,26 @@ impl<const NX: usize, const NU: usize, const NZ: usize> Filter<NX, NU, NZ> for E
         model: &M,
         measurement: &SVector<f64, NZ>,
     ) -> Result<UpdateReport<NZ>, Error> {
-        let mask = MeasurementMask::of(measurement)?;
-        if mask.rows == 0 {
-            self.diagnostics.skipped_updates += 1;
-            return Ok(UpdateReport::skipped());
-        }
-        let mut diagnostics = self.diagnostics;
+        let mut mask = MeasurementMask::of(measurement)?;
         // [E (3.4)]
         let (predicted, mut sensitivity) = measurement_jacobian::<M, NX, NU, NZ>(model, &self.state);
         let mut innovation = measurement - predicted;
+        let mut diagnostics = self.diagnostics;
+        let mut gate_memory = self.gate_memory;
+        let rejected = match &self.settings.settings.innovation_gate {
+            Some(gate) => {
+                let variances = (sensitivity * self.covariance * sensitivity.transpose()).diagonal()
+                    + self.settings.settings.measurement_noise.diagonal();
+                diagnostics.record_gate(mask.gate(&innovation, &variances, gate, &mut gate_memory))
+            }
+            None => 0,
+        };
+        if mask.rows == 0 {
+            diagnostics.skipped_updates += 1;
+            self.diagnostics = diagnostics;
+            self.gate_memory = gate_memory;
+            return Ok(UpdateReport::skipped(rejected));
+        }
         mask.zero_missing(&mut innovation);
         mask.zero_missing_rows(&mut sensitivity);
         let noise = mask.masked_noise(&self.settings.settings.measurement_noise);
@@ -124,11 +137,13 @@ impl<const NX: usize, const NU: usize, const NZ: usize> Filter<NX, NU, NZ> for E
         self.state = state;
         self.covariance = covariance;
         self.diagnostics = diagnostics;
+        self.gate_memory = gate_memory;
         Ok(UpdateReport {
             innovation: mask.report_vector(&innovation),
             innovation_covariance: mask.report_matrix(&gain.innovation_covariance),
             normalised_innovation_squared: gain.normalised_innovation_squared,
             rows_used: mask.rows,
+            rejected,
         })
     }
 

@@ -38,6 +38,40 @@ impl<const NZ: usize> MeasurementMask<NZ> {
         Ok(Self { available, rows })
     }
 
+    /// The innovation gate: marks as missing every available component whose normalised
+    /// innovation `ν_i² / S_ii` exceeds `gate.threshold` (a χ² value with 1 degree of freedom:
+    /// 25 rejects beyond 5 standard deviations, a false alarm probability of 5.7e-7 per
+    /// component). A component rejected in `gate.reopen_after` consecutive updates is accepted
+    /// at the next one: a filter that has lost track (after a stuck sensor, say) would
+    /// otherwise reject every good measurement from then on. Updates `memory` and returns the
+    /// counts.
+    pub fn gate(
+        &mut self,
+        innovation: &SVector<f64, NZ>,
+        variances: &SVector<f64, NZ>,
+        gate: &InnovationGate,
+        memory: &mut GateMemory<NZ>,
+    ) -> GateCounts {
+        let mut counts = GateCounts::default();
+        for i in 0..NZ {
+            if !self.available[i] {
+                continue;
+            }
+            if innovation[i] * innovation[i] <= gate.threshold * variances[i] {
+                memory.consecutive[i] = 0;
+            } else if memory.consecutive[i] >= gate.reopen_after {
+                memory.consecutive[i] = 0;
+                counts.reopened += 1;
+            } else {
+                memory.consecutive[i] += 1;
+                self.available[i] = false;
+                self.rows -= 1;
+                counts.rejected += 1;
+            }
+        }
+        counts
+    }
+
     /// Zeroes the missing entries of a vector.
     pub fn zero_missing(&self, vector: &mut SVector<f64, NZ>) {
         for (i, value) in vector.iter_mut().enumerate() {
@@ -86,6 +120,47 @@ impl<const NZ: usize> MeasurementMask<NZ> {
     }
 }
 
+/// The innovation gate's settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InnovationGate {
+    /// χ² threshold (1 degree of freedom) on `ν_i² / S_ii`; > 0.
+    pub threshold: f64,
+    /// Consecutive rejections of one component after which the next one is accepted.
+    pub reopen_after: u32,
+}
+
+impl InnovationGate {
+    /// Consecutive rejections before the gate re-opens by default: 10 updates (0.14 s at the
+    /// five-bar's 14 ms), far more than outliers come in a row, and short enough to re-acquire.
+    pub const REOPEN_AFTER: u32 = 10;
+
+    /// A gate at `threshold` that re-opens after [`Self::REOPEN_AFTER`] rejections.
+    pub fn new(threshold: f64) -> Self {
+        Self { threshold, reopen_after: Self::REOPEN_AFTER }
+    }
+}
+
+/// Per component, the number of consecutive updates in which the gate rejected it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GateMemory<const NZ: usize> {
+    consecutive: [u32; NZ],
+}
+
+impl<const NZ: usize> Default for GateMemory<NZ> {
+    fn default() -> Self {
+        Self { consecutive: [0; NZ] }
+    }
+}
+
+/// What the gate did in one update.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct GateCounts {
+    /// Components rejected as outliers.
+    pub rejected: usize,
+    /// Components accepted because they had been rejected too often in a row.
+    pub reopened: usize,
+}
+
 /// What one measurement update did.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct UpdateReport<const NZ: usize> {
@@ -99,16 +174,19 @@ pub struct UpdateReport<const NZ: usize> {
     pub normalised_innovation_squared: f64,
     /// Number of measurement components used; 0 if the update was skipped.
     pub rows_used: usize,
+    /// Number of components the innovation gate rejected as outliers (reported as missing).
+    pub rejected: usize,
 }
 
 impl<const NZ: usize> UpdateReport<NZ> {
-    /// The report of an update skipped because every component was missing.
-    pub fn skipped() -> Self {
+    /// The report of an update skipped because every component was missing or rejected.
+    pub fn skipped(rejected: usize) -> Self {
         Self {
             innovation: SVector::repeat(f64::NAN),
             innovation_covariance: SMatrix::repeat(f64::NAN),
             normalised_innovation_squared: f64::NAN,
             rows_used: 0,
+            rejected,
         }
     }
 

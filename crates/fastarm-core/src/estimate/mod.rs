@@ -25,7 +25,7 @@ pub mod ukf;
 use nalgebra::{SMatrix, SVector};
 
 pub use ekf::ExtendedKalmanFilter;
-pub use measurement::UpdateReport;
+pub use measurement::{InnovationGate, UpdateReport};
 pub use repair::{Repair, RepairPolicy};
 pub use run::{FilterRun, run_filter};
 pub use settings::FilterSettings;
@@ -122,8 +122,12 @@ pub struct Diagnostics {
     pub predictions: u64,
     /// Measurement updates made (skipped ones not included).
     pub updates: u64,
-    /// Measurement updates skipped because every component was missing.
+    /// Measurement updates skipped because every component was missing or rejected.
     pub skipped_updates: u64,
+    /// Measurement components rejected by the innovation gate.
+    pub rejected_components: u64,
+    /// Components the gate accepted after too many consecutive rejections.
+    pub gate_reopenings: u64,
     /// Repairs of the state covariance before drawing sigma points (unscented filters).
     pub state_covariance: RepairRecord,
     /// Repairs of the innovation covariance before computing the gain.
@@ -134,6 +138,13 @@ pub struct Diagnostics {
 }
 
 impl Diagnostics {
+    /// Counts what the innovation gate did in one update; returns the components rejected.
+    pub(crate) fn record_gate(&mut self, counts: measurement::GateCounts) -> usize {
+        self.rejected_components += counts.rejected as u64;
+        self.gate_reopenings += counts.reopened as u64;
+        counts.rejected
+    }
+
     /// Total number of repairs of any kind.
     pub fn repairs(&self) -> u64 {
         self.state_covariance.count + self.innovation_covariance.count + self.output_covariance.count

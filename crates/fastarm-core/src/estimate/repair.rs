@@ -41,6 +41,12 @@ pub enum RepairPolicy {
         /// Smallest eigenvalue kept, relative to the largest eigenvalue magnitude.
         floor: f64,
     },
+    /// Higham's nearest symmetric positive semi-definite matrix in the Frobenius norm
+    /// (N. J. Higham, Linear Algebra Appl. 103, 1988): for the symmetric part `V Λ Vᵀ` it is
+    /// `V max(Λ, 0) Vᵀ`. Cholesky needs definiteness, so the smallest diagonal shift, from
+    /// machine precision doubling, is added until the factorisation succeeds: the smallest
+    /// change of the four policies.
+    NearestPositiveDefinite,
 }
 
 impl RepairPolicy {
@@ -54,8 +60,9 @@ impl RepairPolicy {
         RepairPolicy::ClampEigenvalues { floor: 1e-12 }
     }
 
-    /// The names users choose a policy by (`error`, `jitter`, `clamp`), with default parameters.
-    pub const NAMES: [&'static str; 3] = ["error", "jitter", "clamp"];
+    /// The names users choose a policy by (`error`, `jitter`, `clamp`, `nearest`), with default
+    /// parameters.
+    pub const NAMES: [&'static str; 4] = ["error", "jitter", "clamp", "nearest"];
 
     /// The policy called `name` (one of [`Self::NAMES`]) with its default parameters.
     pub fn by_name(name: &str) -> Result<Self, Error> {
@@ -63,6 +70,7 @@ impl RepairPolicy {
             "error" => Ok(RepairPolicy::Error),
             "jitter" => Ok(Self::jitter()),
             "clamp" => Ok(Self::clamp_eigenvalues()),
+            "nearest" => Ok(RepairPolicy::NearestPositiveDefinite),
             other => Err(Error::Input(format!(
                 "unknown repair policy '{other}'; choose one of: {}",
                 Self::NAMES.join(", ")
@@ -73,7 +81,7 @@ impl RepairPolicy {
     /// Checks the policy's own parameters.
     pub fn validate(&self) -> Result<(), Error> {
         match *self {
-            RepairPolicy::Error => Ok(()),
+            RepairPolicy::Error | RepairPolicy::NearestPositiveDefinite => Ok(()),
             RepairPolicy::Jitter { initial, growth, attempts } => {
                 if !(initial.is_finite() && initial > 0.0) {
                     Err(Error::Input(format!("jitter repair initial = {initial}: must be a positive number")))
@@ -154,6 +162,7 @@ pub fn factorise<const N: usize>(
         RepairPolicy::Error => None,
         RepairPolicy::Jitter { initial, growth, attempts } => jitter(matrix, initial, growth, attempts),
         RepairPolicy::ClampEigenvalues { floor } => clamp_eigenvalues(matrix, floor),
+        RepairPolicy::NearestPositiveDefinite => nearest_positive_definite(matrix),
     };
     match repaired {
         Some((factorisation, tries)) => {
@@ -204,6 +213,21 @@ fn clamp_eigenvalues<const N: usize>(matrix: &SMatrix<f64, N, N>, floor: f64) ->
             return Some((Factorisation { cholesky, matrix: candidate, repair: None }, attempt));
         }
         smallest_kept *= 10.0;
+    }
+    None
+}
+
+fn nearest_positive_definite<const N: usize>(matrix: &SMatrix<f64, N, N>) -> Option<(Factorisation<N>, u32)> {
+    let (values, vectors) = symmetric_eigen(&symmetrise(matrix));
+    let nearest = recompose(&values.map(|v| v.max(0.0)), &vectors);
+    let largest = values.abs().max();
+    let mut shift = f64::EPSILON * if largest > 0.0 { largest } else { 1.0 };
+    for attempt in 1..=64 {
+        let candidate = nearest + SMatrix::<f64, N, N>::identity() * shift;
+        if let Some(cholesky) = strict_cholesky(&candidate) {
+            return Some((Factorisation { cholesky, matrix: candidate, repair: None }, attempt));
+        }
+        shift *= 2.0;
     }
     None
 }

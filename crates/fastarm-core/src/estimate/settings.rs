@@ -4,6 +4,7 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::error::Error;
+use crate::estimate::measurement::InnovationGate;
 use crate::estimate::repair::RepairPolicy;
 use crate::estimate::symmetric::{Definiteness, require_finite_vector, square_root, validate_covariance};
 
@@ -21,6 +22,9 @@ pub struct FilterSettings<const NX: usize, const NZ: usize> {
     pub measurement_noise: SMatrix<f64, NZ, NZ>,
     /// What to do when a covariance cannot be factorised.
     pub repair: RepairPolicy,
+    /// Innovation gate: a component whose normalised innovation `ν_i² / S_ii` exceeds its χ²
+    /// threshold is rejected as an outlier and treated as missing; `None` gates nothing.
+    pub innovation_gate: Option<InnovationGate>,
 }
 
 impl<const NX: usize, const NZ: usize> FilterSettings<NX, NZ> {
@@ -31,13 +35,26 @@ impl<const NX: usize, const NZ: usize> FilterSettings<NX, NZ> {
         process_noise: SMatrix<f64, NX, NX>,
         measurement_noise: SMatrix<f64, NZ, NZ>,
     ) -> Self {
-        Self { initial_state, initial_covariance, process_noise, measurement_noise, repair: RepairPolicy::default() }
+        Self {
+            initial_state,
+            initial_covariance,
+            process_noise,
+            measurement_noise,
+            repair: RepairPolicy::default(),
+            innovation_gate: None,
+        }
     }
 
     /// The same settings with another repair policy.
     #[must_use]
     pub fn with_repair(self, repair: RepairPolicy) -> Self {
         Self { repair, ..self }
+    }
+
+    /// The same settings with an innovation gate (`None`: no gate).
+    #[must_use]
+    pub fn with_innovation_gate(self, gate: Option<InnovationGate>) -> Self {
+        Self { innovation_gate: gate, ..self }
     }
 }
 
@@ -63,6 +80,14 @@ impl<const NX: usize, const NZ: usize> ValidatedSettings<NX, NZ> {
         let measurement_noise =
             validate_covariance("measurement noise covariance R", &settings.measurement_noise, Definiteness::Positive)?;
         settings.repair.validate()?;
+        if let Some(gate) = settings.innovation_gate {
+            if !(gate.threshold.is_finite() && gate.threshold > 0.0) {
+                return Err(Error::Input(format!(
+                    "innovation gate threshold = {}: must be a positive chi-square value",
+                    gate.threshold
+                )));
+            }
+        }
         Ok(Self {
             settings: FilterSettings {
                 initial_state: settings.initial_state,
@@ -70,6 +95,7 @@ impl<const NX: usize, const NZ: usize> ValidatedSettings<NX, NZ> {
                 process_noise,
                 measurement_noise,
                 repair: settings.repair,
+                innovation_gate: settings.innovation_gate,
             },
             process_noise_factor: square_root(&process_noise),
             measurement_noise_factor: square_root(&measurement_noise),

@@ -18,7 +18,7 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::error::Error;
-use crate::estimate::measurement::{MeasurementMask, UpdateReport, correction};
+use crate::estimate::measurement::{GateMemory, InnovationGate, MeasurementMask, UpdateReport, correction};
 use crate::estimate::repair::{Repair, RepairPolicy, factorise};
 use crate::estimate::settings::{FilterSettings, ValidatedSettings};
 use crate::estimate::sigma_points::{CentredPoints, Moments, SigmaWeights, UnscentedScaling, draw, transform};
@@ -93,8 +93,28 @@ fn unscented_update<const NX: usize, const NZ: usize, const S: usize>(
         innovation_covariance: mask.report_matrix(&gain.innovation_covariance),
         normalised_innovation_squared: gain.normalised_innovation_squared,
         rows_used: mask.rows,
+        rejected: 0,
     };
     Ok(UnscentedCorrection { state: new_state, covariance: new_covariance, report, repair: gain.repair })
+}
+
+/// The innovation gate on sigma points: the predicted variance of each component is that of
+/// the measurement points plus `noise_variances` (R's diagonal for the additive form, zero for
+/// the augmented form whose points carry R). Returns the number of components rejected.
+fn gate<const NZ: usize, const S: usize>(
+    mask: &mut MeasurementMask<NZ>,
+    measurements: &SMatrix<f64, NZ, S>,
+    measurement: &SVector<f64, NZ>,
+    noise_variances: &SVector<f64, NZ>,
+    weights: &SigmaWeights,
+    gate: Option<&InnovationGate>,
+    memory: &mut GateMemory<NZ>,
+    diagnostics: &mut Diagnostics,
+) -> usize {
+    let Some(gate) = gate else { return 0 };
+    let points = CentredPoints::new(measurements, weights);
+    let variances = points.covariance(weights).diagonal() + noise_variances;
+    diagnostics.record_gate(mask.gate(&(measurement - points.mean()), &variances, gate, memory))
 }
 
 /// The result of [`unscented_update`], not yet committed.
@@ -115,6 +135,7 @@ pub struct UnscentedKalmanFilter<const NX: usize, const NZ: usize, const S: usiz
     state: SVector<f64, NX>,
     covariance: SMatrix<f64, NX, NX>,
     diagnostics: Diagnostics,
+    gate_memory: GateMemory<NZ>,
 }
 
 impl<const NX: usize, const NZ: usize, const S: usize> UnscentedKalmanFilter<NX, NZ, S> {
@@ -137,6 +158,7 @@ impl<const NX: usize, const NZ: usize, const S: usize> UnscentedKalmanFilter<NX,
             scaling,
             weights,
             diagnostics: Diagnostics::default(),
+            gate_memory: GateMemory::default(),
         })
     }
 
@@ -215,19 +237,38 @@ impl<const NX: usize, const NU: usize, const NZ: usize, const S: usize> Filter<N
         model: &M,
         measurement: &SVector<f64, NZ>,
     ) -> Result<UpdateReport<NZ>, Error> {
-        let mask = MeasurementMask::of(measurement)?;
+        let mut mask = MeasurementMask::of(measurement)?;
         if mask.rows == 0 {
             self.diagnostics.skipped_updates += 1;
-            return Ok(UpdateReport::skipped());
+            return Ok(UpdateReport::skipped(0));
         }
         let mut diagnostics = self.diagnostics;
-        let repair_policy = self.settings.settings.repair;
+        let settings = &self.settings.settings;
         let (points, repair) =
-            state_sigma_points::<NX, S>(&self.state, &self.covariance, &self.weights, &repair_policy)?;
+            state_sigma_points::<NX, S>(&self.state, &self.covariance, &self.weights, &settings.repair)?;
         diagnostics.state_covariance.record(repair);
         // [E (4.7)]
         let measurements = transform(&points, |x| model.measure(x));
-        let noise = mask.masked_noise(&self.settings.settings.measurement_noise);
+        let noise_variances = settings.measurement_noise.diagonal();
+        let mut gate_memory = self.gate_memory;
+        let rejected = gate(
+            &mut mask,
+            &measurements,
+            measurement,
+            &noise_variances,
+            &self.weights,
+            settings.innovation_gate.as_ref(),
+            &mut gate_memory,
+            &mut diagnostics,
+        );
+        if mask.rows == 0 {
+            diagnostics.skipped_updates += 1;
+            self.diagnostics = diagnostics;
+            self.gate_memory = gate_memory;
+            return Ok(UpdateReport::skipped(rejected));
+        }
+        let repair_policy = settings.repair;
+        let noise = mask.masked_noise(&settings.measurement_noise);
         let UnscentedCorrection { state, covariance, report, repair } = unscented_update(
             &self.state,
             &self.covariance,
@@ -244,7 +285,8 @@ impl<const NX: usize, const NU: usize, const NZ: usize, const S: usize> Filter<N
         self.state = state;
         self.covariance = covariance;
         self.diagnostics = diagnostics;
-        Ok(report)
+        self.gate_memory = gate_memory;
+        Ok(UpdateReport { rejected, ..report })
     }
 
     /// Output moments through sigma points of the current estimate.
@@ -306,6 +348,7 @@ pub struct AugmentedUnscentedKalmanFilter<const NX: usize, const NZ: usize, cons
     state: SVector<f64, NX>,
     covariance: SMatrix<f64, NX, NX>,
     diagnostics: Diagnostics,
+    gate_memory: GateMemory<NZ>,
     prior: Option<PriorSigmaPoints<NX, NZ, S>>,
 }
 
@@ -330,6 +373,7 @@ impl<const NX: usize, const NZ: usize, const L: usize, const S: usize> Augmented
             scaling,
             weights,
             diagnostics: Diagnostics::default(),
+            gate_memory: GateMemory::default(),
             prior: None,
         })
     }
@@ -431,11 +475,11 @@ impl<const NX: usize, const NU: usize, const NZ: usize, const L: usize, const S:
         model: &M,
         measurement: &SVector<f64, NZ>,
     ) -> Result<UpdateReport<NZ>, Error> {
-        let mask = MeasurementMask::of(measurement)?;
+        let mut mask = MeasurementMask::of(measurement)?;
         if mask.rows == 0 {
             self.diagnostics.skipped_updates += 1;
             self.prior = None;
-            return Ok(UpdateReport::skipped());
+            return Ok(UpdateReport::skipped(0));
         }
         let mut diagnostics = self.diagnostics;
         let prior = match self.prior {
@@ -451,6 +495,24 @@ impl<const NX: usize, const NU: usize, const NZ: usize, const L: usize, const S:
         };
         // [E (4.7)]
         let measurements = transform(&prior.states, |x| model.measure(x)) + prior.measurement_noise;
+        let mut gate_memory = self.gate_memory;
+        let rejected = gate(
+            &mut mask,
+            &measurements,
+            measurement,
+            &SVector::zeros(),
+            &self.weights,
+            self.settings.settings.innovation_gate.as_ref(),
+            &mut gate_memory,
+            &mut diagnostics,
+        );
+        if mask.rows == 0 {
+            diagnostics.skipped_updates += 1;
+            self.diagnostics = diagnostics;
+            self.gate_memory = gate_memory;
+            self.prior = None;
+            return Ok(UpdateReport::skipped(rejected));
+        }
         let UnscentedCorrection { state, covariance, report, repair } = unscented_update(
             &self.state,
             &self.covariance,
@@ -468,7 +530,8 @@ impl<const NX: usize, const NU: usize, const NZ: usize, const L: usize, const S:
         self.state = state;
         self.covariance = covariance;
         self.diagnostics = diagnostics;
-        Ok(report)
+        self.gate_memory = gate_memory;
+        Ok(UpdateReport { rejected, ..report })
     }
 
     /// Output moments through the state parts of the augmented sigma points of the current
