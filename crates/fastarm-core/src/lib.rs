@@ -8,9 +8,11 @@
 //! (`shared/papers/fivebar-flexible-joint-ekf-ukf-jerk.txt`), `[C (4)]` to the PAR2 control
 //! paper, and `[spec fivebar]` / `[spec par2]` to the decisions in `shared/spec/`.
 
+pub mod control;
 pub mod error;
 pub mod estimate;
 pub mod integrate;
+pub mod metrics;
 pub mod model;
 pub mod models;
 pub mod parameters;

@@ -14,6 +14,7 @@
 
 pub mod ekf;
 pub mod fivebar;
+pub mod high_gain_observer;
 pub mod measurement;
 pub mod repair;
 pub mod run;

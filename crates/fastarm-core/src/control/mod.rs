@@ -1,0 +1,127 @@
+//! Joint-space controllers of the PAR2 paper `[C (3), (5)-(10), (12), (17), (18)]`,
+//! `[spec par2, controllers]`.
+//!
+//! - [`pd`]: the proportional-derivative controller of Table II, no gravity compensation.
+//! - [`dual_mode`]: the dual-mode adaptive controller (Slotine–Li with a smooth robust term and
+//!   a projection of the parameter estimate), with the spec's errata 1, 2 and 4.
+//!
+//! Shape (Ruckig-like): a `*Config` validated once in `new`, a controller holding only what
+//! persists, and `step` that never allocates and never panics; a step that returns an error
+//! leaves the controller unchanged. Models are passed per call (controllers never own them),
+//! so one controller works with any model that provides the terms it needs: the dual-mode
+//! controller needs a [`LinearlyParameterized`] model, the PD controller none.
+
+pub mod dual_mode;
+pub mod pd;
+
+use nalgebra::{SMatrix, SVector};
+
+pub use dual_mode::{AdaptationSign, DualModeConfig, DualModeController, DualModeOutput, ParameterProjection};
+pub use pd::{ProportionalDerivativeConfig, ProportionalDerivativeController};
+
+use crate::error::Error;
+use crate::models::par2::Par2Simplified;
+
+/// Desired joint motion at one sample: q_d, q̇_d, q̈_d.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointReference<const N: usize> {
+    /// Desired joint angles q_d (rad).
+    pub position: SVector<f64, N>,
+    /// Desired joint velocities q̇_d (rad/s).
+    pub velocity: SVector<f64, N>,
+    /// Desired joint accelerations q̈_d (rad/s^2).
+    pub acceleration: SVector<f64, N>,
+}
+
+impl<const N: usize> JointReference<N> {
+    /// Holding still at `position`: zero velocity and acceleration.
+    pub fn hold(position: SVector<f64, N>) -> Self {
+        Self { position, velocity: SVector::zeros(), acceleration: SVector::zeros() }
+    }
+}
+
+/// What a controller sees at one sample: the reference, the measured joint angles and the
+/// velocity estimate (observer output, or the exact velocity in comparisons).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlInput<const N: usize> {
+    /// Desired motion.
+    pub reference: JointReference<N>,
+    /// Measured joint angles q (rad), e.g. quantized encoder readings.
+    pub position: SVector<f64, N>,
+    /// Estimated joint velocities q̂̇ (rad/s).
+    pub velocity: SVector<f64, N>,
+}
+
+impl<const N: usize> ControlInput<N> {
+    /// Checks that every entry is finite, naming the first that is not.
+    pub fn validate(&self) -> Result<(), Error> {
+        require_finite_vector("reference position q_d", &self.reference.position)?;
+        require_finite_vector("reference velocity q̇_d", &self.reference.velocity)?;
+        require_finite_vector("reference acceleration q̈_d", &self.reference.acceleration)?;
+        require_finite_vector("measured position q", &self.position)?;
+        require_finite_vector("velocity estimate q̂̇", &self.velocity)
+    }
+
+    /// Position error q̃ = q_d − q `[C (3)]`.
+    pub fn position_error(&self) -> SVector<f64, N> {
+        self.reference.position - self.position
+    }
+
+    /// Velocity error q̃̇ = q̇_d − q̂̇ `[C (3)]`, with the velocity estimate.
+    pub fn velocity_error(&self) -> SVector<f64, N> {
+        self.reference.velocity - self.velocity
+    }
+}
+
+/// A model linear in its parameters, `Y(q, q̇, q̇_r, q̈_r) a = D q̈_r + C q̇_r + G + f`
+/// `[C (12)]`: what the dual-mode controller needs. `N` joints, `P` parameters.
+pub trait LinearlyParameterized<const N: usize, const P: usize> {
+    /// The nominal parameter vector a_nom `[C (8), (18)]`.
+    fn nominal_parameters(&self) -> SVector<f64, P>;
+
+    /// The regressor `Y(q, q̇, q̇_r, q̈_r)` (N×P) `[C (12), (17)]`.
+    fn regressor_matrix(
+        &self,
+        positions: &SVector<f64, N>,
+        velocities: &SVector<f64, N>,
+        reference_velocities: &SVector<f64, N>,
+        reference_accelerations: &SVector<f64, N>,
+    ) -> SMatrix<f64, N, P>;
+}
+
+/// The simplified PAR2 model (13)-(18) with its own parameter vector as a_nom `[C (17), (18)]`,
+/// `[spec par2, erratum 3]`.
+impl LinearlyParameterized<2, 4> for Par2Simplified {
+    fn nominal_parameters(&self) -> SVector<f64, 4> {
+        *self.parameter_vector()
+    }
+
+    fn regressor_matrix(
+        &self,
+        positions: &SVector<f64, 2>,
+        velocities: &SVector<f64, 2>,
+        reference_velocities: &SVector<f64, 2>,
+        reference_accelerations: &SVector<f64, 2>,
+    ) -> SMatrix<f64, 2, 4> {
+        self.regressor(positions, velocities, reference_velocities, reference_accelerations)
+    }
+}
+
+/// Checks that every entry of a vector is finite, naming the vector, the index and the value.
+pub(crate) fn require_finite_vector<const N: usize>(name: &str, vector: &SVector<f64, N>) -> Result<(), Error> {
+    match vector.iter().enumerate().find(|(_, value)| !value.is_finite()) {
+        Some((index, value)) => Err(Error::Input(format!("{name}[{index}] = {value}: must be finite"))),
+        None => Ok(()),
+    }
+}
+
+/// Checks a controller or observer gain: finite and > 0 (or ≥ 0 when `allow_zero`).
+pub(crate) fn require_gain(name: &str, value: f64, allow_zero: bool) -> Result<(), Error> {
+    let positive = if allow_zero { value >= 0.0 } else { value > 0.0 };
+    if value.is_finite() && positive {
+        Ok(())
+    } else {
+        let bound = if allow_zero { ">= 0" } else { "> 0" };
+        Err(Error::Parameter(format!("{name} = {value}: must be a finite number {bound}")))
+    }
+}
