@@ -54,3 +54,12 @@ header:
 
 clean:
 	rm -rf $(VENV) target results
+
+# Benchmarks, not part of `make test`: criterion in the core (short measurement), then the
+# side-by-side comparison with FilterPy and dynamax (the bench extra) into results/bench.json.
+.PHONY: bench
+bench: setup
+	$(BIN)/pip install --quiet --disable-pip-version-check --no-build-isolation -e '.[test,bench]'
+	cargo bench -p fastarm-core --bench filters -- --warm-up-time 1 --measurement-time 3
+	mkdir -p results
+	$(BIN)/fastarm bench --json results/bench.json

@@ -7,7 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from . import __version__, fivebar
+from . import __version__, bench, fivebar, montecarlo
 from .errors import FastarmError, InputError
 
 __all__ = ["main"]
@@ -41,7 +41,10 @@ def _parser() -> argparse.ArgumentParser:
     _add_estimate(commands)
     _add_reproduce(commands)
     _add_trajectory(commands)
+    _add_calibrate(commands)
     _add_params(commands)
+    montecarlo.add_command(commands)
+    bench.add_command(commands)
     return parser
 
 
@@ -184,9 +187,11 @@ def _add_reproduce(commands) -> None:
         description="fivebar: simulate the paper's scenario, run EKF, UKF (augmented) and UKF (additive) in the "
         "paper and the consistent formulation on the same data, and write the figures of the paper's Figs. 4-11, "
         "metrics.json (rmse.<filter>.<formulation>.<quantity> over t > 1 s, repair counters) and report.md. "
-        "all: every reproduction into one report.",
+        "par2: PD, the dual-mode controller (project default and Table II as printed), the observer comparison and the "
+        "gamma/M_theta study on the 20 G cycle at 2 kHz: the paper's Figs. 5-9, metrics.json with Table III's metrics, "
+        "report.md. all: both, with results/report.md and a self-contained results/report.html.",
     )
-    parser.add_argument("experiment", choices=["fivebar", "all"], help="which paper")
+    parser.add_argument("experiment", choices=["fivebar", "par2", "all"], help="which paper (all: both, one report)")
     parser.add_argument("--output-dir", type=Path, default=Path("results"), help="folder to write (default %(default)s)")
     parser.add_argument("--seed", type=int, default=1, help="measurement noise seed (default %(default)s)")
     parser.set_defaults(run=_reproduce)
@@ -194,18 +199,63 @@ def _add_reproduce(commands) -> None:
 
 def _reproduce(args) -> int:
     from .experiments import fivebar_reproduction as fivebar_paper
+    from .experiments import par2_reproduction as par2_paper
 
-    folder = args.output_dir if args.experiment == "fivebar" else args.output_dir / "fivebar"
-    result = fivebar_paper.write(fivebar_paper.run(args.seed), folder)
-    for name, r in result["paper_over_consistent_rmse"].items():
-        print(f"{name:>12}: paper/consistent RMSE  acceleration {r['ddq_l1']:.1f}x {r['ddq_l2']:.1f}x  jerk {r['dddq_l1']:.1f}x {r['dddq_l2']:.1f}x")
+    sections = []
+    if args.experiment in ("fivebar", "all"):
+        folder = args.output_dir if args.experiment == "fivebar" else args.output_dir / "fivebar"
+        result = fivebar_paper.write(fivebar_paper.run(args.seed), folder)
+        for name, r in result["paper_over_consistent_rmse"].items():
+            print(f"{name:>12}: paper/consistent RMSE  acceleration {r['ddq_l1']:.1f}x {r['ddq_l2']:.1f}x  "
+                  f"jerk {r['dddq_l1']:.1f}x {r['dddq_l2']:.1f}x")
+        sections.append(fivebar_paper.report_markdown(result, prefix="fivebar/"))
+    if args.experiment in ("par2", "all"):
+        folder = args.output_dir if args.experiment == "par2" else args.output_dir / "par2"
+        result = par2_paper.write(par2_paper.run(), folder)
+        gain = result["improvement"]
+        print(f"PAR2: DM over PD {gain['peak_to_peak_pct']:.1f} % overall, {gain['stop_peak_to_peak_pct']:.1f} % at the "
+              "stop points (paper: 37 %, 70 %)")
+        sections.append(par2_paper.report_markdown(result, prefix="par2/"))
     if args.experiment == "all":
         from .report import write_report
 
-        write_report(args.output_dir, [fivebar_paper.report_markdown(result, prefix="fivebar/")])
+        write_report(args.output_dir, sections)
         print(f"wrote {args.output_dir}/report.md and {args.output_dir}/report.html")
     else:
-        print(f"wrote {folder}/report.md, metrics.json and figures")
+        print(f"wrote {args.output_dir}/report.md, metrics.json and figures")
+    return 0
+
+
+def _add_calibrate(commands) -> None:
+    parser = commands.add_parser(
+        "calibrate",
+        help="fit the PAR2 plant so that PD reproduces Table III's PD spreads",
+        description="Fit the PAR2 plant's mass scale (M1, M2, M_p, J_rotor) and dry friction f_d so that PD with "
+        "Table II's gains, the model-based observer, 2 kHz sampling and 2^17-count encoders gives Table III's PD "
+        "spreads (peak-to-peak 7.45 deg overall, 4.6 deg at the stop points), starting from the spec's reference "
+        "values (with --set overrides). Writes the fitted parameters as a TOML file usable with --params. The plant "
+        "is fitted to PD only, never to the dual-mode result; the shipped defaults are this command's result.",
+    )
+    parser.add_argument("model", choices=["par2"], help="robot model")
+    parser.add_argument("--output", "-o", type=Path, required=True, help="TOML parameter file to write")
+    parser.add_argument("--set", metavar="NAME=VALUE", action="append", default=[], type=_assignment,
+                        help="change a reference parameter before fitting (repeatable)")
+    parser.set_defaults(run=_calibrate)
+
+
+def _calibrate(args) -> int:
+    from .control import calibrate
+    from .io.atomic import atomic_output
+
+    result = calibrate(dict(args.set))
+    with atomic_output(args.output) as stream:
+        stream.write(result["toml"])
+    print(
+        f"mass scale {result['mass_scale']:.6f}, f_d {result['dry_friction']:.6f} N m: PD gives "
+        f"{result['peak_to_peak_deg']:.3f} deg overall and {result['stop_peak_to_peak_deg']:.3f} deg at the stop points "
+        f"(Table III: 7.45, 4.6) after {result['evaluations']} closed-loop runs"
+    )
+    print(f"wrote {args.output}")
     return 0
 
 

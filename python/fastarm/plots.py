@@ -126,3 +126,122 @@ def plot_par2_trajectory(trajectory, path, params: dict | None = None) -> None:
         f"reach margin {report['reach_margin']:.3f} m"
     )
     save_figure(figure, path)
+
+
+_CONTROLLER_STYLE = {"pd": ("PD", "tab:red"), "dm": ("DM (project)", "tab:blue"), "dm_table2": ("DM (Table II)", "tab:gray")}
+
+
+def _shade_stops(axis, arrivals, window=0.05) -> None:
+    for arrival in arrivals:
+        axis.axvspan(arrival, arrival + window, color="tab:green", alpha=0.12, lw=0)
+
+
+def plot_par2_tracking(runs: dict, path) -> None:
+    """Paper Fig. 5: articular references q_d and the tracked q of PD and DM, both joints."""
+    figure, axes = plt.subplots(2, 1, figsize=(11, 7), sharex=True, constrained_layout=True)
+    for joint, axis in enumerate(axes):
+        reference = runs["pd"]
+        axis.plot(reference["t"], np.degrees(reference["q_d"][:, joint]), color="black", lw=2, label="q_d")
+        for name in ("pd", "dm"):
+            label, colour = _CONTROLLER_STYLE[name]
+            axis.plot(runs[name]["t"], np.degrees(runs[name]["q"][:, joint]), color=colour, lw=1, label=f"q, {label}")
+        axis.set_ylabel(f"q{joint + 1} [deg]")
+        axis.grid(alpha=0.3)
+        axis.legend(fontsize=8, loc="best")
+    axes[-1].set_xlabel("t [s]")
+    figure.suptitle("PAR2: articular references and tracking (20 G pick-and-place)")
+    save_figure(figure, path)
+
+
+def plot_par2_errors(runs: dict, path) -> None:
+    """Paper Fig. 6: tracking errors q_d − q in degrees, stop windows shaded."""
+    figure, axes = plt.subplots(2, 1, figsize=(11, 7), sharex=True, constrained_layout=True)
+    for joint, axis in enumerate(axes):
+        for name in ("pd", "dm_table2", "dm"):
+            label, colour = _CONTROLLER_STYLE[name]
+            error = np.degrees(runs[name]["q_d"][:, joint] - runs[name]["q"][:, joint])
+            axis.plot(runs[name]["t"], error, color=colour, lw=1, label=label)
+        _shade_stops(axis, runs["pd"].arrival_times)
+        axis.set_ylabel(f"error joint {joint + 1} [deg]")
+        axis.grid(alpha=0.3)
+        axis.legend(fontsize=8, loc="best")
+    axes[-1].set_xlabel("t [s]  (shaded: the 50 ms after each arrival)")
+    figure.suptitle("PAR2: tracking errors")
+    save_figure(figure, path)
+
+
+def plot_par2_torques(runs: dict, path) -> None:
+    """Paper Fig. 7: applied (saturated) torques; DM with Table II's values on its own axis."""
+    figure, axes = plt.subplots(2, 2, figsize=(12, 7), sharex=True, constrained_layout=True)
+    for joint in range(2):
+        for name in ("pd", "dm"):
+            label, colour = _CONTROLLER_STYLE[name]
+            axes[joint, 0].plot(runs[name]["t"], runs[name]["tau"][:, joint], color=colour, lw=1, label=label)
+        label, colour = _CONTROLLER_STYLE["dm_table2"]
+        axes[joint, 1].plot(runs["dm_table2"]["t"], runs["dm_table2"]["tau"][:, joint], color=colour, lw=0.6, label=label)
+        for axis in axes[joint]:
+            axis.set_ylabel(f"τ{joint + 1} [N·m]")
+            axis.grid(alpha=0.3)
+            axis.legend(fontsize=8, loc="best")
+    for axis in axes[-1]:
+        axis.set_xlabel("t [s]")
+    figure.suptitle("PAR2: control torques (right: Table II's γ and M_θ chatter)")
+    save_figure(figure, path)
+
+
+def plot_par2_admissibility(runs: dict, path) -> None:
+    """Paper Figs. 8-9: |τ| against |q̇| of each joint inside the motor's admissible region."""
+    from .control import envelope
+
+    peak, max_speed, corner = envelope()
+    figure, axes = plt.subplots(1, 2, figsize=(12, 4.5), constrained_layout=True)
+    for axis, name in zip(axes, ("pd", "dm")):
+        label, colour = _CONTROLLER_STYLE[name]
+        for joint, marker in ((0, "."), (1, "x")):
+            axis.plot(np.abs(runs[name]["dq"][:, joint]), np.abs(runs[name]["tau"][:, joint]), marker, ms=2, color=colour,
+                      alpha=0.5, label=f"joint {joint + 1}")
+        axis.fill_between([0, corner, max_speed], [peak, peak, 0], color="tab:green", alpha=0.08, label="admissible region")
+        axis.set_xlim(0, max_speed * 1.05)
+        axis.set_yscale("symlog", linthresh=1.0)
+        axis.set_ylim(0, 1.5 * peak)
+        axis.set_xlabel("|q̇| [rad/s]")
+        axis.set_ylabel("|τ| [N·m]")
+        axis.set_title(f"{label}: admissible = {runs[name].metrics['admissible']}")
+        axis.grid(alpha=0.3)
+        axis.legend(fontsize=8, loc="upper right")
+    figure.suptitle(f"Motor envelope: {peak:.0f} N·m up to {corner:.1f} rad/s, zero at {max_speed:.1f} rad/s")
+    save_figure(figure, path)
+
+
+def plot_par2_study(study: dict, path) -> None:
+    """The γ / M_θ study: DM's improvement over PD per grid point, chattering points hatched,
+    the project's choice and Table II's values marked."""
+    gains, bounds = list(study["gains"]), list(study["bounds"])
+    figure, axes = plt.subplots(1, 2, figsize=(13, 4.8), constrained_layout=True)
+    limit = 2.0 * study["baseline"]["mean_torque_increment"]
+    for axis, key, title in zip(axes, ("peak_to_peak_pct", "stop_peak_to_peak_pct"), ("overall", "stop points")):
+        grid = np.full((len(bounds), len(gains)), np.nan)
+        chatter = np.zeros_like(grid, dtype=bool)
+        for point in study["points"]:
+            i, j = bounds.index(point["parameter_bound"]), gains.index(point["adaptation_gain"])
+            grid[i, j] = point[key]
+            chatter[i, j] = point["mean_torque_increment"] > limit or not point["admissible"]
+        image = axis.imshow(grid, origin="lower", cmap="viridis", aspect="auto", vmin=0, vmax=100)
+        for i, j in zip(*np.nonzero(chatter)):
+            axis.text(j, i, "×", ha="center", va="center", color="white", fontsize=11)
+        for i in range(len(bounds)):
+            for j in range(len(gains)):
+                if not chatter[i, j]:
+                    axis.text(j, i, f"{grid[i, j]:.0f}", ha="center", va="center", color="white", fontsize=7)
+        if study["selected"]:
+            g, m = study["selected"]
+            axis.add_patch(plt.Rectangle((gains.index(g) - 0.5, bounds.index(m) - 0.5), 1, 1, fill=False, ec="red", lw=2))
+        axis.add_patch(plt.Rectangle((len(gains) - 1.5, len(bounds) - 1.5), 1, 1, fill=False, ec="orange", lw=2, ls="--"))
+        axis.set_xticks(range(len(gains)), [f"{g:g}" for g in gains], rotation=45)
+        axis.set_yticks(range(len(bounds)), [f"{b:g}" for b in bounds])
+        axis.set_xlabel("adaptation gain γ")
+        axis.set_ylabel("bound M_θ")
+        axis.set_title(f"DM improvement over PD, {title} [%]")
+        figure.colorbar(image, ax=axis)
+    figure.suptitle("γ / M_θ study (×: chatters or inadmissible; red: project default; orange dashed: Table II)")
+    save_figure(figure, path)

@@ -19,6 +19,15 @@ static int checks = 0, failures = 0;
 
 static const double U[2] = {2.0, 5.0};
 
+/* Field by field: a struct's padding bytes are indeterminate, so memcmp of whole structs is wrong. */
+static int same_estimate(const FastarmFiveBarEstimate *a, const FastarmFiveBarEstimate *b) {
+    return a->time == b->time && memcmp(a->mean, b->mean, sizeof a->mean) == 0 &&
+           memcmp(a->standard_deviation, b->standard_deviation, sizeof a->standard_deviation) == 0 &&
+           a->normalised_innovation_squared == b->normalised_innovation_squared && a->rows_used == b->rows_used &&
+           a->repairs == b->repairs && a->skipped_updates == b->skipped_updates &&
+           a->rejected_components == b->rejected_components;
+}
+
 /* Steps an estimator over a noise-free resting measurement and returns the final estimate. */
 static FastarmFiveBarEstimate run(FastarmFiveBarEstimator *e, int steps) {
     FastarmFiveBarEstimate out;
@@ -97,7 +106,7 @@ static void bad_calls_return_codes_and_leave_the_estimator_unchanged(void) {
     double inf_z[4] = {INFINITY, 0, 0, 0};
     CHECK(fastarm_fivebar_estimator_step(e, 0.014, inf_z, 4, U, 2) == FASTARM_STATUS_INPUT_ERROR);
     CHECK(fastarm_fivebar_estimator_read(e, &out) == FASTARM_STATUS_OK);
-    CHECK(memcmp(&before, &out, sizeof out) == 0);
+    CHECK(same_estimate(&before, &out));
     double missing[4] = {NAN, NAN, NAN, NAN};
     CHECK(fastarm_fivebar_estimator_step(e, 0.014, missing, 4, U, 2) == FASTARM_STATUS_OK);
     CHECK(fastarm_fivebar_estimator_read(e, &out) == FASTARM_STATUS_OK);

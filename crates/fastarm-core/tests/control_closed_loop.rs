@@ -98,17 +98,22 @@ fn calibration_fits_both_targets_and_writes_a_parameter_file() {
     println!("{text}");
     let read = from_toml(&Par2Parameters::default(), &text).unwrap();
     assert_eq!(read, result.parameters);
-    // The shipped defaults are within 10 % of the targets already (the test above), so the fit
-    // stays close to them.
-    assert!(
-        within(result.mass_scale, 1.0, 0.10)
-            && within(result.dry_friction, Par2Parameters::default().dry_friction, 0.25)
-    );
+    // The shipped defaults are this calibration's result, started from the spec's reference.
+    let shipped = Par2Parameters::default();
+    for (fitted, default) in [
+        (result.parameters.arm_mass, shipped.arm_mass),
+        (result.parameters.forearm_mass, shipped.forearm_mass),
+        (result.parameters.platform_mass, shipped.platform_mass),
+        (result.parameters.rotor_inertia, shipped.rotor_inertia),
+        (result.parameters.dry_friction, shipped.dry_friction),
+    ] {
+        assert!(within(fitted, default, 1e-4), "calibrated {fitted} vs shipped default {default}");
+    }
 }
 
 #[test]
 fn calibration_converges_from_a_heavier_start() {
-    let base = scaled_parameters(&Par2Parameters::default(), 1.4, 0.3).unwrap();
+    let base = scaled_parameters(&Par2Parameters::spec_reference(), 1.4, 0.3).unwrap();
     let result = calibrate(&CalibrationSettings { base, ..CalibrationSettings::default() }).unwrap();
     assert!(within(result.peak_to_peak_deg, TABLE_III_PD_PEAK_TO_PEAK, 0.02), "{result:?}");
     assert!(within(result.stop_peak_to_peak_deg, TABLE_III_PD_STOP_PEAK_TO_PEAK, 0.02), "{result:?}");

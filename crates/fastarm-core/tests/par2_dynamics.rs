@@ -24,11 +24,15 @@ fn angles(state: &SVector<f64, 4>) -> SVector<f64, 2> {
 fn default_plant_is_the_validated_default_parameters() {
     assert_eq!(Par2Plant::default(), Par2Plant::new(Par2Parameters::default()).unwrap());
     let c = Par2Plant::default().constants().to_owned();
-    // I = 21² 7.22e-6 + 0.0481 0.16/3 + 0.16 0.012/2.
-    let inertia = 441.0 * 7.22e-6 + 0.0481 * 0.16 / 3.0 + 0.16 * 0.006;
+    let p = Par2Parameters::default();
+    // I = r² J_rotor + M1 L²/3 + L² M2/2 with L = 0.4, r = 21.
+    let inertia = 441.0 * p.rotor_inertia + p.arm_mass * 0.16 / 3.0 + 0.16 * p.forearm_mass / 2.0;
     assert!((c.joint_inertia - inertia).abs() < 1e-15, "I = {}", c.joint_inertia);
-    assert_eq!(c.carried_mass, 0.024);
-    assert!((c.arm_gravity - 0.5 * 9.81 * 0.0601 * 0.4).abs() < 1e-15);
+    assert!((c.carried_mass - (p.platform_mass + p.forearm_mass)).abs() < 1e-18);
+    assert!((c.arm_gravity - 0.5 * 9.81 * (p.arm_mass + p.forearm_mass) * 0.4).abs() < 1e-15);
+    // The spec's reference plant, by hand: I = 21² 7.22e-6 + 0.0481 0.16/3 + 0.16 0.012/2.
+    let reference = Par2Plant::new(Par2Parameters::spec_reference()).unwrap().constants().to_owned();
+    assert!((reference.joint_inertia - (441.0 * 7.22e-6 + 0.0481 * 0.16 / 3.0 + 0.16 * 0.006)).abs() < 1e-15);
 }
 
 #[test]
@@ -44,10 +48,10 @@ fn every_parameter_says_where_its_default_comes_from() {
 fn heavier_platform_variant() {
     let heavy = Par2Parameters::heavier_platform();
     heavy.validate().unwrap();
-    assert_eq!(heavy.platform_mass, HEAVIER_PLATFORM_FACTOR * 0.012);
+    assert_eq!(heavy.platform_mass, HEAVIER_PLATFORM_FACTOR * Par2Parameters::default().platform_mass);
     assert_eq!(heavy.arm_mass, Par2Parameters::default().arm_mass);
     let doubled = Par2Parameters::default().with_platform_mass_factor(2.0).unwrap();
-    assert_eq!(doubled.platform_mass, 0.024);
+    assert_eq!(doubled.platform_mass, 2.0 * Par2Parameters::default().platform_mass);
     assert!(matches!(Par2Parameters::default().with_platform_mass_factor(0.0), Err(Error::Parameter(_))));
     assert!(
         matches!(with_overrides(&Par2Parameters::default(), [("M1", -1.0)]), Err(Error::Parameter(m)) if m.contains("M1"))

@@ -63,6 +63,11 @@ pub fn parameters<P: ParameterSet>(
         Some(text) => from_toml(&P::default(), text).py(py)?,
         None => P::default(),
     };
+    overridden(py, &base, overrides)
+}
+
+/// `base` with the dict's `name: number` overrides applied, validated.
+pub fn overridden<P: ParameterSet>(py: Python<'_>, base: &P, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<P> {
     let mut pairs = Vec::new();
     if let Some(dict) = overrides {
         for (key, value) in dict.iter() {
@@ -78,7 +83,7 @@ pub fn parameters<P: ParameterSet>(
             pairs.push((name, number));
         }
     }
-    with_overrides(&base, pairs.iter().map(|(n, v)| (n.as_str(), *v))).py(py)
+    with_overrides(base, pairs.iter().map(|(n, v)| (n.as_str(), *v))).py(py)
 }
 
 /// A parameter set as a `{name: value}` dict, in documentation order.

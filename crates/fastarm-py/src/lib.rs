@@ -8,6 +8,8 @@ mod estimate;
 mod errors;
 mod fivebar;
 mod par2;
+mod par2_control;
+mod monte_carlo;
 
 use pyo3::prelude::*;
 
@@ -17,5 +19,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     fivebar::register(m)?;
     estimate::register(m)?;
     par2::register(m)?;
+    par2_control::register(m)?;
+    monte_carlo::register(m)?;
     Ok(())
 }

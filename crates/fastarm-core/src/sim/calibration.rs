@@ -58,10 +58,11 @@ pub struct CalibrationSettings {
 }
 
 impl Default for CalibrationSettings {
-    /// The spec's default robot, Table III's targets, default loop and cycle, 200 runs at most.
+    /// The spec's reference robot, Table III's targets, default loop and cycle, 200 runs at
+    /// most: its result is the shipped [`Par2Parameters::default`].
     fn default() -> Self {
         Self {
-            base: Par2Parameters::default(),
+            base: Par2Parameters::spec_reference(),
             target_peak_to_peak: TABLE_III_PD_PEAK_TO_PEAK,
             target_stop_peak_to_peak: TABLE_III_PD_STOP_PEAK_TO_PEAK,
             closed_loop: ClosedLoopSettings::default(),

@@ -1,7 +1,8 @@
-//! Simulation of truth trajectories and of sensors, and the sampled-data closed loop.
+//! Simulation of truth trajectories and of sensors.
 
 pub mod calibration;
 pub mod closed_loop;
+pub mod monte_carlo;
 pub mod quantization;
 pub mod sensors;
 pub mod simulate;

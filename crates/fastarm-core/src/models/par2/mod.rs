@@ -7,8 +7,11 @@
 //! - [`mod@regressor`]: the regressor `Y` of (17) and the parameter vector `a` of (18).
 //!
 //! The paper publishes neither PAR2's geometry nor its dynamic parameters: the defaults of
-//! [`Par2Parameters`] are the spec's (ours), except the gear ratio and the torque limit, which
-//! are the paper's. Each [`ParameterInfo`] says which.
+//! [`Par2Parameters`] are ours, except the gear ratio and the torque limit, which are the
+//! paper's. Each [`ParameterInfo`] says which. The masses, the rotor inertia and the dry
+//! friction are the result of `fastarm calibrate par2` ([`crate::sim::calibration`]) started
+//! from the spec's reference values ([`Par2Parameters::spec_reference`]): the plant on which
+//! PD with the paper's gains gives Table III's PD spreads.
 
 pub mod dynamics;
 pub mod geometry;
@@ -57,8 +60,16 @@ pub struct Par2Parameters {
     pub singularity_margin: f64,
 }
 
-impl Default for Par2Parameters {
-    fn default() -> Self {
+/// The mass scale `fastarm calibrate par2` fits on [`Par2Parameters::spec_reference`]
+/// (applied to M1, M2, M_p and J_rotor).
+pub const CALIBRATED_MASS_SCALE: f64 = 1.036526;
+/// The dry friction f_d (N m) `fastarm calibrate par2` fits.
+pub const CALIBRATED_DRY_FRICTION: f64 = 0.636096;
+
+impl Par2Parameters {
+    /// The spec's reference parameters (table "Default parameters" of `spec/par2.md`), the
+    /// starting point of the calibration.
+    pub fn spec_reference() -> Self {
         Self {
             gear_ratio: 21.0,
             rotor_inertia: 7.22e-6,
@@ -67,6 +78,31 @@ impl Default for Par2Parameters {
             platform_mass: 0.0120,
             viscous_friction: 0.05,
             dry_friction: 0.58,
+            friction_smoothing_velocity: 0.01,
+            torque_limit: 483.0,
+            gravity: 9.81,
+            half_base: DEFAULT_HALF_BASE,
+            arm_length: DEFAULT_ARM_LENGTH,
+            rod_length: DEFAULT_ROD_LENGTH,
+            singularity_margin: DEFAULT_SINGULARITY_MARGIN,
+        }
+    }
+}
+
+impl Default for Par2Parameters {
+    /// The calibrated plant: [`Par2Parameters::spec_reference`] with its masses and rotor
+    /// inertia scaled by [`CALIBRATED_MASS_SCALE`] and f_d = [`CALIBRATED_DRY_FRICTION`].
+    fn default() -> Self {
+        let reference = Self::spec_reference();
+        let k = CALIBRATED_MASS_SCALE;
+        Self {
+            gear_ratio: 21.0,
+            rotor_inertia: k * reference.rotor_inertia,
+            arm_mass: k * reference.arm_mass,
+            forearm_mass: k * reference.forearm_mass,
+            platform_mass: k * reference.platform_mass,
+            viscous_friction: 0.05,
+            dry_friction: CALIBRATED_DRY_FRICTION,
             friction_smoothing_velocity: 0.01,
             torque_limit: 483.0,
             gravity: 9.81,
@@ -96,12 +132,12 @@ pub const HEAVIER_PLATFORM_FACTOR: f64 = 5.0;
 
 const PARAMETERS: &[ParameterInfo] = &[
     ParameterInfo { name: "r", unit: "1", description: "gear ratio (paper, Remark 1)" },
-    ParameterInfo { name: "J_rotor", unit: "kg m^2", description: "rotor inertia, motor side (ours, spec par2)" },
-    ParameterInfo { name: "M1", unit: "kg", description: "mass of one arm (ours, spec par2)" },
-    ParameterInfo { name: "M2", unit: "kg", description: "mass of one forearm (ours, spec par2)" },
-    ParameterInfo { name: "M_p", unit: "kg", description: "mass of the platform (ours, spec par2)" },
+    ParameterInfo { name: "J_rotor", unit: "kg m^2", description: "rotor inertia, motor side (ours: spec reference x calibrated mass scale)" },
+    ParameterInfo { name: "M1", unit: "kg", description: "mass of one arm (ours: spec reference x calibrated mass scale)" },
+    ParameterInfo { name: "M2", unit: "kg", description: "mass of one forearm (ours: spec reference x calibrated mass scale)" },
+    ParameterInfo { name: "M_p", unit: "kg", description: "mass of the platform (ours: spec reference x calibrated mass scale)" },
     ParameterInfo { name: "f_v", unit: "N m s/rad", description: "viscous friction (ours, spec par2)" },
-    ParameterInfo { name: "f_d", unit: "N m", description: "dry friction (ours, spec par2)" },
+    ParameterInfo { name: "f_d", unit: "N m", description: "dry friction (ours: calibrated to Table III's PD spreads)" },
     ParameterInfo {
         name: "v_s",
         unit: "rad/s",

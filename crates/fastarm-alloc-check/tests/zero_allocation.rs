@@ -1,0 +1,141 @@
+//! Zero heap allocation in the real-time steps, after warm-up, on the success path: a counting
+//! global allocator sees every `malloc` of the test thread while the steps run.
+//!
+//! Filters: EKF, additive UKF and augmented UKF, paper (12 states) and consistent (8 states)
+//! formulations; one step is a time update, a measurement update and the output moments, as
+//! in a real-time loop that reports acceleration and jerk every sample.
+
+use fastarm_alloc_check::{Allocations, CountingAllocator, count_allocations, is_counting};
+use fastarm_core::estimate::fivebar::{
+    ConsistentAugmentedUnscentedKalmanFilter, ConsistentExtendedKalmanFilter, ConsistentUnscentedKalmanFilter,
+    PaperAugmentedUnscentedKalmanFilter, PaperExtendedKalmanFilter, PaperUnscentedKalmanFilter, consistent_settings,
+    paper_settings,
+};
+use fastarm_core::estimate::{Filter, UnscentedScaling};
+use fastarm_core::integrate::ReferenceIntegrator;
+use fastarm_core::models::fivebar::{FiveBarConsistent, FiveBarPaper};
+use fastarm_core::scenarios::fivebar_paper as paper;
+use fastarm_core::sim::sensors::GaussianNoise;
+use fastarm_core::sim::simulate::simulate;
+use fastarm_core::{Model, Outputs};
+use nalgebra::{SMatrix, SVector};
+
+#[global_allocator]
+static ALLOCATOR: CountingAllocator = CountingAllocator;
+
+/// Steps before counting: lazily initialised state of the process (none known today) settles.
+const WARM_UP: usize = 10;
+/// Steps counted.
+const STEPS: usize = 1000;
+
+/// Calls `step(k)` for `k` in `0..WARM_UP`, then counts the heap requests of the calls for
+/// `k` in `WARM_UP..WARM_UP + STEPS`. Any real-time step (a filter, a controller) is checked
+/// with it.
+fn allocations_over_steps(mut step: impl FnMut(usize)) -> Allocations {
+    assert!(is_counting(), "the counting allocator is not installed: this test would prove nothing");
+    for k in 0..WARM_UP {
+        step(k);
+    }
+    let ((), counted) = count_allocations(|| {
+        for k in WARM_UP..WARM_UP + STEPS {
+            step(k);
+        }
+    });
+    counted
+}
+
+fn assert_no_allocation(name: &str, counted: Allocations) {
+    println!(
+        "{name}: {} heap requests ({} bytes) over {STEPS} steps after {WARM_UP} warm-up steps",
+        counted.requests, counted.bytes
+    );
+    assert_eq!(counted, Allocations::default(), "{name} allocated over {STEPS} steps");
+}
+
+/// The paper scenario's noisy measurements, long enough for the warm-up and the counted steps
+/// (computed before counting: the simulator returns a `Vec`).
+fn measurements() -> Vec<SVector<f64, 4>> {
+    let model = FiveBarConsistent::default();
+    let inputs = vec![SVector::from(paper::INPUT); WARM_UP + STEPS + 1];
+    let x0: SVector<f64, 8> = SVector::from_fn(|i, _| paper::INITIAL_STATE[i]);
+    let integrator = ReferenceIntegrator::new(paper::TRUTH_STEP).unwrap();
+    let states = simulate(&model, &x0, &inputs, paper::SAMPLE_PERIOD, &integrator).unwrap();
+    let r = SMatrix::from_diagonal(&SVector::from(paper::MEASUREMENT_NOISE));
+    let mut noise = GaussianNoise::new(&r, 1).unwrap();
+    states.iter().map(|x| model.measure(x) + noise.sample()).collect()
+}
+
+/// One filter's allocations: step `k` predicts over one sample period, updates with
+/// measurement `k + 1` and computes the 12 output moments.
+fn filter_allocations<F, M, const NX: usize>(mut filter: F, model: &M) -> Allocations
+where
+    F: Filter<NX, 2, 4>,
+    M: Model<NX, 2, 4> + Outputs<NX, 2, 12>,
+{
+    let z = measurements();
+    let u = SVector::from(paper::INPUT);
+    filter.update(model, &z[0]).unwrap();
+    let mut checksum = 0.0;
+    let counted = allocations_over_steps(|k| {
+        filter.predict(model, &u, paper::SAMPLE_PERIOD).unwrap();
+        let report = filter.update(model, &z[k + 1]).unwrap();
+        let outputs = filter.output_moments(model, &u).unwrap();
+        checksum += report.normalised_innovation_squared + outputs.mean[10];
+    });
+    assert!(std::hint::black_box(checksum).is_finite());
+    counted
+}
+
+fn scaling() -> UnscentedScaling {
+    UnscentedScaling::PAPER
+}
+
+#[test]
+fn extended_kalman_filter_paper_does_not_allocate() {
+    let filter = PaperExtendedKalmanFilter::new(paper_settings()).unwrap();
+    assert_no_allocation("EKF, paper", filter_allocations(filter, &FiveBarPaper::default()));
+}
+
+#[test]
+fn extended_kalman_filter_consistent_does_not_allocate() {
+    let filter = ConsistentExtendedKalmanFilter::new(consistent_settings()).unwrap();
+    assert_no_allocation("EKF, consistent", filter_allocations(filter, &FiveBarConsistent::default()));
+}
+
+#[test]
+fn additive_unscented_kalman_filter_paper_does_not_allocate() {
+    let filter = PaperUnscentedKalmanFilter::new(paper_settings(), scaling()).unwrap();
+    assert_no_allocation("additive UKF, paper", filter_allocations(filter, &FiveBarPaper::default()));
+}
+
+#[test]
+fn additive_unscented_kalman_filter_consistent_does_not_allocate() {
+    let filter = ConsistentUnscentedKalmanFilter::new(consistent_settings(), scaling()).unwrap();
+    assert_no_allocation("additive UKF, consistent", filter_allocations(filter, &FiveBarConsistent::default()));
+}
+
+#[test]
+fn augmented_unscented_kalman_filter_paper_does_not_allocate() {
+    let filter = PaperAugmentedUnscentedKalmanFilter::new(paper_settings(), scaling()).unwrap();
+    assert_no_allocation("augmented UKF (L = 28), paper", filter_allocations(filter, &FiveBarPaper::default()));
+}
+
+#[test]
+fn augmented_unscented_kalman_filter_consistent_does_not_allocate() {
+    let filter = ConsistentAugmentedUnscentedKalmanFilter::new(consistent_settings(), scaling()).unwrap();
+    assert_no_allocation(
+        "augmented UKF (L = 20), consistent",
+        filter_allocations(filter, &FiveBarConsistent::default()),
+    );
+}
+
+/// The counter itself: one `Vec` of the warm-up-free kind is seen, so a zero above is real.
+#[test]
+fn the_counter_sees_an_allocation() {
+    let ((), counted) = count_allocations(|| {
+        let v: Vec<f64> = std::hint::black_box(Vec::with_capacity(16));
+        drop(v);
+    });
+    assert_eq!(counted.requests, 1);
+    assert_eq!(counted.bytes, 16 * 8);
+}

@@ -1,0 +1,210 @@
+//! Criterion benchmarks of the five-bar estimators on the paper's problem: one filter step
+//! (time update and measurement update) of the EKF, the additive UKF and the augmented UKF
+//! on the 12-state model, one RK4 step of each formulation, the EKF's Jacobian of the RK4 map,
+//! and whole 714-step runs of the runner (with output moments and stored results), as
+//! `fastarm.estimate` makes them.
+//!
+//! Run with `cargo bench -p fastarm-core --bench filters` (add `-- --warm-up-time 1
+//! --measurement-time 3` for a short run); `make bench` runs it with the side-by-side
+//! comparison against FilterPy and dynamax.
+//!
+//! The clock is the benchmark thread's CPU time ([`ThreadCpuTime`], `CLOCK_THREAD_CPUTIME_ID`),
+//! not wall time: on a shared machine other processes then do not inflate the figures. Every
+//! benchmark is single-threaded, so on an idle machine the two agree.
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use cpu_time::ThreadTime;
+use criterion::measurement::{Measurement, ValueFormatter, WallTime};
+use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
+use fastarm_core::estimate::fivebar::{
+    PaperAugmentedUnscentedKalmanFilter, PaperExtendedKalmanFilter, PaperUnscentedKalmanFilter, paper_settings,
+};
+use fastarm_core::estimate::{Filter, FilterRun, UnscentedScaling, run_filter};
+use fastarm_core::integrate::{ReferenceIntegrator, discrete_jacobian, discrete_step};
+use fastarm_core::models::fivebar::{FiveBarConsistent, FiveBarPaper};
+use fastarm_core::scenarios::fivebar_paper as paper;
+use fastarm_core::sim::sensors::GaussianNoise;
+use fastarm_core::sim::simulate::simulate;
+use fastarm_core::{Model, Outputs};
+use nalgebra::{SMatrix, SVector};
+
+/// CPU time of the measuring thread, formatted as durations.
+struct ThreadCpuTime;
+
+impl Measurement for ThreadCpuTime {
+    type Intermediate = ThreadTime;
+    type Value = Duration;
+
+    fn start(&self) -> ThreadTime {
+        ThreadTime::now()
+    }
+
+    fn end(&self, started: ThreadTime) -> Duration {
+        started.elapsed()
+    }
+
+    fn add(&self, a: &Duration, b: &Duration) -> Duration {
+        *a + *b
+    }
+
+    fn zero(&self) -> Duration {
+        Duration::ZERO
+    }
+
+    fn to_f64(&self, value: &Duration) -> f64 {
+        value.as_nanos() as f64
+    }
+
+    fn formatter(&self) -> &dyn ValueFormatter {
+        static WALL_TIME: WallTime = WallTime;
+        WALL_TIME.formatter()
+    }
+}
+
+type Bench = Criterion<ThreadCpuTime>;
+
+fn configuration() -> Bench {
+    Criterion::default().with_measurement(ThreadCpuTime)
+}
+
+/// Rows before the state a single-step benchmark starts from: past the initial transient.
+const SETTLE: usize = 100;
+
+/// The paper scenario's log: 715 rows of 14 ms (714 filter steps), seed 1.
+struct Log {
+    times: Vec<f64>,
+    measurements: Vec<SVector<f64, 4>>,
+    inputs: Vec<SVector<f64, 2>>,
+}
+
+fn paper_log() -> Log {
+    let model = FiveBarConsistent::default();
+    let rows = (paper::DURATION / paper::SAMPLE_PERIOD + 1e-9).floor() as usize + 1;
+    let inputs = vec![SVector::from(paper::INPUT); rows];
+    let x0: SVector<f64, 8> = SVector::from_fn(|i, _| paper::INITIAL_STATE[i]);
+    let integrator = ReferenceIntegrator::new(paper::TRUTH_STEP).expect("the paper's truth step is valid");
+    let states =
+        simulate(&model, &x0, &inputs, paper::SAMPLE_PERIOD, &integrator).expect("the paper scenario simulates");
+    let r = SMatrix::from_diagonal(&SVector::from(paper::MEASUREMENT_NOISE));
+    let mut noise = GaussianNoise::new(&r, 1).expect("the paper's R is positive definite");
+    let measurements = states.iter().map(|x| model.measure(x) + noise.sample()).collect();
+    let times = (0..rows).map(|k| k as f64 * paper::SAMPLE_PERIOD).collect();
+    Log { times, measurements, inputs }
+}
+
+/// `filter` after the first `SETTLE + 1` rows of `log` (rows `0..=SETTLE`).
+fn settled<F: Filter<12, 2, 4>>(mut filter: F, log: &Log) -> F {
+    let model = FiveBarPaper::default();
+    filter.update(&model, &log.measurements[0]).expect("update");
+    for k in 1..=SETTLE {
+        filter.predict(&model, &log.inputs[k - 1], paper::SAMPLE_PERIOD).expect("predict");
+        filter.update(&model, &log.measurements[k]).expect("update");
+    }
+    filter
+}
+
+/// One step (predict + update) of a filter running through the log's rows after `SETTLE`, as
+/// in a real-time loop; at the log's end it restarts from the settled state (one clone per 600
+/// steps, a negligible share of the time).
+fn bench_step<F: Filter<12, 2, 4> + Clone>(c: &mut Bench, name: &str, filter: F) {
+    let log = paper_log();
+    let model = FiveBarPaper::default();
+    let start = settled(filter, &log);
+    let mut filter = start.clone();
+    let mut row = SETTLE + 1;
+    c.bench_function(name, |b| {
+        b.iter(|| {
+            if row == log.measurements.len() {
+                filter = start.clone();
+                row = SETTLE + 1;
+            }
+            filter.predict(&model, black_box(&log.inputs[row - 1]), paper::SAMPLE_PERIOD).expect("predict");
+            let report = filter.update(&model, black_box(&log.measurements[row])).expect("update");
+            row += 1;
+            report
+        })
+    });
+}
+
+/// A whole run of the runner over the paper log, from a fresh filter.
+fn bench_run<F, M, const NX: usize>(c: &mut Bench, name: &str, filter: F, model: &M)
+where
+    F: Filter<NX, 2, 4> + Clone,
+    M: Model<NX, 2, 4> + Outputs<NX, 2, 12>,
+{
+    let log = paper_log();
+    c.bench_function(name, |b| {
+        b.iter_batched(
+            || filter.clone(),
+            |mut f| {
+                let run: FilterRun<NX, 4, 12> =
+                    run_filter(&mut f, model, &log.times, &log.measurements, &log.inputs).expect("run");
+                run
+            },
+            BatchSize::SmallInput,
+        )
+    });
+}
+
+fn scaling() -> UnscentedScaling {
+    UnscentedScaling::PAPER
+}
+
+fn ekf_step(c: &mut Bench) {
+    let filter = PaperExtendedKalmanFilter::new(paper_settings()).expect("paper settings are valid");
+    bench_step(c, "ekf_step/paper", filter);
+}
+
+fn ukf_additive_step(c: &mut Bench) {
+    let filter = PaperUnscentedKalmanFilter::new(paper_settings(), scaling()).expect("paper settings are valid");
+    bench_step(c, "ukf_additive_step/paper", filter);
+}
+
+fn ukf_augmented_step(c: &mut Bench) {
+    let filter =
+        PaperAugmentedUnscentedKalmanFilter::new(paper_settings(), scaling()).expect("paper settings are valid");
+    bench_step(c, "ukf_augmented_step/paper_l28", filter);
+}
+
+fn rk4_step(c: &mut Bench) {
+    let u = SVector::from(paper::INPUT);
+    let x12 = SVector::from(paper::INITIAL_STATE);
+    let x8: SVector<f64, 8> = x12.fixed_rows::<8>(0).into_owned();
+    let paper_model = FiveBarPaper::default();
+    let consistent_model = FiveBarConsistent::default();
+    c.bench_function("rk4_step/paper", |b| {
+        b.iter(|| discrete_step::<_, f64, 12, 2, 4>(&paper_model, black_box(&x12), &u, paper::SAMPLE_PERIOD))
+    });
+    c.bench_function("rk4_step/consistent", |b| {
+        b.iter(|| discrete_step::<_, f64, 8, 2, 4>(&consistent_model, black_box(&x8), &u, paper::SAMPLE_PERIOD))
+    });
+}
+
+fn ekf_jacobian(c: &mut Bench) {
+    let u = SVector::from(paper::INPUT);
+    let x12 = SVector::from(paper::INITIAL_STATE);
+    let model = FiveBarPaper::default();
+    c.bench_function("ekf_jacobian/paper", |b| {
+        b.iter(|| discrete_jacobian::<_, 12, 2, 4>(&model, black_box(&x12), &u, paper::SAMPLE_PERIOD))
+    });
+}
+
+fn whole_run(c: &mut Bench) {
+    let model = FiveBarPaper::default();
+    let settings = paper_settings();
+    let ekf = PaperExtendedKalmanFilter::new(settings).expect("paper settings are valid");
+    let ukf = PaperUnscentedKalmanFilter::new(settings, scaling()).expect("paper settings are valid");
+    let augmented = PaperAugmentedUnscentedKalmanFilter::new(settings, scaling()).expect("paper settings are valid");
+    bench_run(c, "whole_run_714/ekf_paper", ekf, &model);
+    bench_run(c, "whole_run_714/ukf_additive_paper", ukf, &model);
+    bench_run(c, "whole_run_714/ukf_augmented_paper", augmented, &model);
+}
+
+criterion_group! {
+    name = fivebar;
+    config = configuration();
+    targets = ekf_step, ukf_additive_step, ukf_augmented_step, rk4_step, ekf_jacobian, whole_run
+}
+criterion_main!(fivebar);

@@ -1,0 +1,218 @@
+//! PAR2 control from Python: closed-loop runs, the PD calibration and the γ / M_θ study.
+
+use fastarm_core::Error;
+use fastarm_core::control::dual_mode::{DualModeConfig, ParameterProjection};
+use fastarm_core::control::pd::ProportionalDerivativeConfig;
+use fastarm_core::metrics::{TorqueSpeedEnvelope, TrackingMetrics, tracking_metrics};
+use fastarm_core::models::par2::{Par2Parameters, Par2Plant, Par2Simplified};
+use fastarm_core::sim::calibration::{
+    CalibrationSettings, STUDY_BOUNDS, STUDY_GAINS, adaptation_study, calibrate, select_adaptation_default,
+};
+use fastarm_core::sim::closed_loop::{
+    ClosedLoopRun, ClosedLoopSettings, ControllerSettings, PositionNoise, VelocitySource, run_closed_loop,
+};
+use fastarm_core::trajectory::cycle::{CycleSettings, PickAndPlaceCycle};
+use numpy::{PyArray1, PyArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::convert::{overridden, parameters_dict};
+use crate::errors::IntoPyResult;
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(par2_closed_loop, m)?)?;
+    m.add_function(wrap_pyfunction!(par2_calibrate, m)?)?;
+    m.add_function(wrap_pyfunction!(par2_adaptation_study, m)?)?;
+    m.add_function(wrap_pyfunction!(par2_envelope, m)?)?;
+    Ok(())
+}
+
+/// The plant, its nominal (simplified) model and the Table I cycle with `cycles` periods.
+struct Setup {
+    plant: Par2Plant,
+    nominal: Par2Simplified,
+    cycle: PickAndPlaceCycle,
+}
+
+fn setup(parameters: Par2Parameters, cycles: usize) -> Result<Setup, Error> {
+    let plant = Par2Plant::new(parameters)?;
+    let nominal = Par2Simplified::new(&parameters)?;
+    let cycle = PickAndPlaceCycle::new(CycleSettings { cycles, ..CycleSettings::default() }, plant.geometry())?;
+    Ok(Setup { plant, nominal, cycle })
+}
+
+fn controller(name: &str, gain: Option<f64>, bound: Option<f64>) -> Result<ControllerSettings, Error> {
+    let tune = |base: DualModeConfig| DualModeConfig {
+        adaptation_gain: gain.unwrap_or(base.adaptation_gain),
+        projection: bound.map_or(base.projection, |radius| ParameterProjection::Ball { radius }),
+        ..base
+    };
+    match name {
+        "pd" => Ok(ControllerSettings::ProportionalDerivative(ProportionalDerivativeConfig::default())),
+        "dm" => Ok(ControllerSettings::DualMode(tune(DualModeConfig::project_default()))),
+        "dm_table2" => Ok(ControllerSettings::DualMode(tune(DualModeConfig::table2()))),
+        other => Err(Error::Input(format!("unknown controller '{other}'; choose one of: pd, dm, dm_table2"))),
+    }
+}
+
+fn velocity_source(name: &str) -> Result<VelocitySource, Error> {
+    match name {
+        "model-based" => Ok(VelocitySource::ModelBasedObserver),
+        "linear" => Ok(VelocitySource::LinearObserver),
+        "exact" => Ok(VelocitySource::Exact),
+        other => Err(Error::Input(format!("unknown velocity source '{other}'; choose one of: model-based, linear, exact"))),
+    }
+}
+
+/// One closed-loop run of `controller` (`pd`, `dm`, `dm_table2`; `adaptation_gain` and
+/// `parameter_bound` override the dual-mode γ and M_θ) with the velocity from `velocity`
+/// (`model-based`, `linear`, `exact`). Returns the time series and the Table III metrics.
+#[pyfunction]
+#[pyo3(signature = (
+    controller, velocity="model-based", cycles=3, adaptation_gain=None, parameter_bound=None,
+    observer_initial_error=None, position_noise=None, seed=0, parameters=None
+))]
+#[allow(clippy::too_many_arguments)]
+fn par2_closed_loop<'py>(
+    py: Python<'py>,
+    controller: &str,
+    velocity: &str,
+    cycles: usize,
+    adaptation_gain: Option<f64>,
+    parameter_bound: Option<f64>,
+    observer_initial_error: Option<[f64; 4]>,
+    position_noise: Option<f64>,
+    seed: u64,
+    parameters: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let p: Par2Parameters = crate::convert::parameters(py, None, parameters)?;
+    let s = setup(p, cycles).py(py)?;
+    let control = self::controller(controller, adaptation_gain, parameter_bound).py(py)?;
+    let settings = ClosedLoopSettings {
+        velocity_source: velocity_source(velocity).py(py)?,
+        observer_initial_error: observer_initial_error.unwrap_or([0.0; 4]),
+        position_noise: position_noise.map(|standard_deviation| PositionNoise { standard_deviation, seed }),
+        ..ClosedLoopSettings::default()
+    };
+    let (run, metrics) = py
+        .detach(|| {
+            let run = run_closed_loop(&s.plant, &s.nominal, &s.cycle, &control, &settings)?;
+            let metrics = tracking_metrics(&run, &s.cycle, &TorqueSpeedEnvelope::default())?;
+            Ok::<_, Error>((run, metrics))
+        })
+        .py(py)?;
+    let out = series(py, &run)?;
+    out.set_item("metrics", metrics_dict(py, &metrics)?)?;
+    out.set_item("arrival_times", s.cycle.arrival_times())?;
+    Ok(out)
+}
+
+fn pairs<'py>(py: Python<'py>, rows: &[[f64; 2]]) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+    let flat: Vec<f64> = rows.iter().flatten().copied().collect();
+    PyArray1::from_vec(py, flat).reshape([rows.len(), 2])
+}
+
+fn series<'py>(py: Python<'py>, run: &ClosedLoopRun) -> PyResult<Bound<'py, PyDict>> {
+    let out = PyDict::new(py);
+    out.set_item("t", PyArray1::from_slice(py, &run.time))?;
+    out.set_item("q_d", pairs(py, &run.reference_position)?)?;
+    out.set_item("dq_d", pairs(py, &run.reference_velocity)?)?;
+    out.set_item("q", pairs(py, &run.position)?)?;
+    out.set_item("dq", pairs(py, &run.velocity)?)?;
+    out.set_item("q_measured", pairs(py, &run.measured_position)?)?;
+    out.set_item("q_hat", pairs(py, &run.estimated_position)?)?;
+    out.set_item("dq_hat", pairs(py, &run.estimated_velocity)?)?;
+    out.set_item("tau_commanded", pairs(py, &run.commanded_torque)?)?;
+    out.set_item("tau", pairs(py, &run.torque)?)?;
+    let theta: Vec<f64> = run.parameter_deviation.iter().flatten().copied().collect();
+    out.set_item("theta_hat", PyArray1::from_vec(py, theta).reshape([run.parameter_deviation.len(), 4])?)?;
+    out.set_item("saturation_events", run.saturation_events)?;
+    out.set_item("projection_events", run.projection_events)?;
+    Ok(out)
+}
+
+fn metrics_dict<'py>(py: Python<'py>, m: &TrackingMetrics) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("error_peaks_deg", m.error_peaks_deg)?;
+    d.set_item("stop_errors_deg", m.stop_errors_deg)?;
+    d.set_item("stop_errors_literal_deg", m.stop_errors_literal_deg)?;
+    d.set_item("peak_to_peak_deg", m.peak_to_peak_deg())?;
+    d.set_item("stop_peak_to_peak_deg", m.stop_peak_to_peak_deg())?;
+    d.set_item("stop_literal_peak_to_peak_deg", m.stop_literal_peak_to_peak_deg())?;
+    d.set_item("max_abs_torque", m.max_abs_torque)?;
+    d.set_item("max_abs_velocity", m.max_abs_velocity)?;
+    d.set_item("max_theta_norm", m.max_theta_norm)?;
+    d.set_item("admissible", m.admissible)?;
+    d.set_item("mean_torque_increment", m.mean_torque_increment)?;
+    d.set_item("saturation_events", m.saturation_events)?;
+    Ok(d)
+}
+
+/// Fits the mass scale and f_d so that PD (Table II) gives Table III's PD spreads, starting
+/// from `parameters` (default: the spec's reference). Returns the fitted parameters, their
+/// TOML text and what PD achieves.
+#[pyfunction]
+#[pyo3(signature = (parameters=None))]
+fn par2_calibrate<'py>(py: Python<'py>, parameters: Option<&Bound<'py, PyDict>>) -> PyResult<Bound<'py, PyDict>> {
+    let base = overridden(py, &Par2Parameters::spec_reference(), parameters)?;
+    let result = py.detach(|| calibrate(&CalibrationSettings { base, ..CalibrationSettings::default() })).py(py)?;
+    let out = PyDict::new(py);
+    out.set_item("parameters", parameters_dict(py, &result.parameters)?)?;
+    out.set_item("toml", result.parameter_toml())?;
+    out.set_item("mass_scale", result.mass_scale)?;
+    out.set_item("dry_friction", result.dry_friction)?;
+    out.set_item("peak_to_peak_deg", result.peak_to_peak_deg)?;
+    out.set_item("stop_peak_to_peak_deg", result.stop_peak_to_peak_deg)?;
+    out.set_item("evaluations", result.evaluations)?;
+    Ok(out)
+}
+
+/// The γ / M_θ study on the project's grid: PD baseline metrics, every point's metrics and
+/// improvement, and the point the project's selection rule picks.
+#[pyfunction]
+#[pyo3(signature = (parameters=None))]
+fn par2_adaptation_study<'py>(py: Python<'py>, parameters: Option<&Bound<'py, PyDict>>) -> PyResult<Bound<'py, PyDict>> {
+    let p: Par2Parameters = crate::convert::parameters(py, None, parameters)?;
+    let s = setup(p, CycleSettings::default().cycles).py(py)?;
+    let study = py
+        .detach(|| {
+            adaptation_study(
+                &s.plant,
+                &s.nominal,
+                &s.cycle,
+                &ClosedLoopSettings::default(),
+                &DualModeConfig::project_default(),
+                &ProportionalDerivativeConfig::default(),
+                &STUDY_GAINS,
+                &STUDY_BOUNDS,
+            )
+        })
+        .py(py)?;
+    let out = PyDict::new(py);
+    out.set_item("gains", STUDY_GAINS)?;
+    out.set_item("bounds", STUDY_BOUNDS)?;
+    out.set_item("baseline", metrics_dict(py, &study.baseline)?)?;
+    let points = study
+        .points
+        .iter()
+        .map(|point| {
+            let d = metrics_dict(py, &point.metrics)?;
+            d.set_item("adaptation_gain", point.adaptation_gain)?;
+            d.set_item("parameter_bound", point.parameter_bound)?;
+            d.set_item("peak_to_peak_pct", point.improvement.peak_to_peak_pct)?;
+            d.set_item("stop_peak_to_peak_pct", point.improvement.stop_peak_to_peak_pct)?;
+            Ok(d)
+        })
+        .collect::<PyResult<Vec<_>>>()?;
+    out.set_item("points", points)?;
+    let selected = select_adaptation_default(&study).map(|p| (p.adaptation_gain, p.parameter_bound));
+    out.set_item("selected", selected)?;
+    Ok(out)
+}
+
+/// The motor envelope `(peak_torque, max_speed, corner_speed)` used for admissibility.
+#[pyfunction]
+fn par2_envelope() -> (f64, f64, f64) {
+    let e = TorqueSpeedEnvelope::default();
+    (e.peak_torque, e.max_speed, e.corner_speed)
+}
