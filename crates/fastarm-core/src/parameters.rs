@@ -88,6 +88,33 @@ pub fn from_toml<P: ParameterSet>(base: &P, text: &str) -> Result<P, Error> {
     with_overrides(base, overrides)
 }
 
+/// What sign a parameter may take, for [`check_each`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Sign {
+    /// Any finite value (e.g. gravity, which may point either way).
+    Any,
+    /// Finite and `>= 0` (frictions, masses that may vanish).
+    NonNegative,
+    /// Finite and `> 0` (lengths, inertias, stiffnesses).
+    Positive,
+}
+
+/// Checks every parameter of the set: finite, and of the sign `sign(name)` allows.
+pub fn check_each<P: ParameterSet>(parameters: &P, sign: impl Fn(&str) -> Sign) -> Result<(), Error> {
+    for info in P::PARAMETERS {
+        let value = parameters.get(info.name).unwrap_or(f64::NAN);
+        if !value.is_finite() {
+            return Err(Error::Parameter(format!("{} parameter '{}' = {value}: must be finite", P::MODEL, info.name)));
+        }
+        match sign(info.name) {
+            Sign::Any => {}
+            Sign::NonNegative => require_positive(P::MODEL, info.name, value, true)?,
+            Sign::Positive => require_positive(P::MODEL, info.name, value, false)?,
+        }
+    }
+    Ok(())
+}
+
 /// Checks `value > 0` (or `>= 0` when `allow_zero`) for a physical parameter.
 pub fn require_positive(model: &str, name: &str, value: f64, allow_zero: bool) -> Result<(), Error> {
     let ok = if allow_zero { value >= 0.0 } else { value > 0.0 };

@@ -16,7 +16,7 @@ use nalgebra::SVector;
 
 use crate::error::Error;
 use crate::model::{Model, Outputs, Quantity};
-use crate::parameters::{ParameterInfo, ParameterSet, require_positive};
+use crate::parameters::{ParameterInfo, ParameterSet, Sign, check_each};
 use crate::scalar::Real;
 
 /// Parameters of Tables 1 and 2 (SI units). Defaults are the paper's.
@@ -115,18 +115,13 @@ impl ParameterSet for FiveBarParameters {
     }
 
     fn validate(&self) -> Result<(), Error> {
-        let mut copy = *self;
-        for info in PARAMETERS {
-            let value = copy.slot(info.name).map_or(f64::NAN, |v| *v);
-            if !value.is_finite() {
-                return Err(Error::Parameter(format!("fivebar parameter '{}' = {value}: must be finite", info.name)));
-            }
-            // Friction may vanish (the energy test needs B = 0) and so may gravity; the rest is
-            // a mass, a length, an inertia or a stiffness.
-            if info.name != "g" {
-                require_positive("fivebar", info.name, value, info.name.starts_with('B'))?;
-            }
-        }
+        // Friction may vanish (the energy test needs B = 0) and gravity may take any sign; the
+        // rest is a mass, a length, an inertia or a stiffness.
+        check_each(self, |name| match name {
+            "g" => Sign::Any,
+            _ if name.starts_with('B') => Sign::NonNegative,
+            _ => Sign::Positive,
+        })?;
         let [_, _, m3, m4] = self.mass;
         let [l1, l2] = self.length;
         let [_, _, lc3, lc4] = self.centre_of_gravity;

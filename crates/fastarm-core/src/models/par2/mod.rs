@@ -23,7 +23,7 @@ pub use regressor::{parameter_vector, regressor};
 
 use crate::error::Error;
 use crate::model::Quantity;
-use crate::parameters::{ParameterInfo, ParameterSet, require_positive};
+use crate::parameters::{ParameterInfo, ParameterSet, Sign, check_each};
 
 /// Physical parameters of PAR2 (SI units). Defaults: `[spec par2]` (table "Default parameters"
 /// and "Default geometry").
@@ -180,14 +180,7 @@ impl ParameterSet for Par2Parameters {
     }
 
     fn validate(&self) -> Result<(), Error> {
-        let mut copy = *self;
-        for info in PARAMETERS {
-            let value = copy.slot(info.name).map_or(f64::NAN, |v| *v);
-            if !value.is_finite() {
-                return Err(Error::Parameter(format!("par2 parameter '{}' = {value}: must be finite", info.name)));
-            }
-            require_positive("par2", info.name, value, may_vanish(info.name))?;
-        }
+        check_each(self, |name| if may_vanish(name) { Sign::NonNegative } else { Sign::Positive })?;
         if self.joint_inertia() <= 0.0 {
             return Err(Error::Parameter(format!(
                 "par2 joint inertia r² J_rotor + M1 L²/3 + L² M2/2 = {}: must be > 0",
