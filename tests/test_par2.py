@@ -89,3 +89,14 @@ def test_trajectory_cli_errors_exit_2(tmp_path, args, match):
     result = run("trajectory", "par2", *output, *args)
     assert result.returncode == 2 and match in result.stderr and "Traceback" not in result.stderr
     assert not (tmp_path / "t.csv").exists()
+
+
+@pytest.mark.parametrize("kwargs", [{"dt": 1e-15}, {"cycles": 10**12}])
+def test_requests_that_would_not_fit_in_memory_are_input_errors(kwargs):
+    with pytest.raises(fastarm.InputError, match="samples|memory"):
+        par2.trajectory(**kwargs)
+
+
+def test_a_simulation_that_would_not_fit_in_memory_is_an_input_error():
+    with pytest.raises(fastarm.InputError, match="samples"):
+        fastarm.simulate(duration=1e12, dt=1e-3)

@@ -4,6 +4,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 __version__: str
+MAX_SAMPLES: int
 
 def fivebar_parameter_table() -> list[tuple[str, str, str, float]]: ...
 def fivebar_parameters(toml_text: str | None = None, overrides: dict[str, float] | None = None) -> dict[str, float]: ...

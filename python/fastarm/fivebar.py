@@ -158,6 +158,9 @@ def simulate(
     if not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InputError(f"seed = {seed!r}: must be a non-negative integer")
     n = int(math.floor(duration / dt + 1e-9)) + 1
+    if n > _core.MAX_SAMPLES:
+        raise InputError(f"duration / dt = {duration} / {dt} asks for {n:.3e} samples, more than the "
+                         f"{_core.MAX_SAMPLES} one run may hold: use a larger dt or a shorter duration")
     params_dict = parameters(params, **overrides)
     inputs = _inputs(u, n)
     x0 = np.asarray(PAPER["initial_state"][:8] if x0 is None else x0, dtype=float)

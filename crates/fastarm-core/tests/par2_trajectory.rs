@@ -276,3 +276,11 @@ fn double_s_known_answers_in_each_case() {
     // Halfway the position is D/2 by symmetry.
     assert!((law.evaluate(0.5 * law.duration()).position - 0.35).abs() < 1e-15);
 }
+
+#[test]
+fn a_sampling_that_would_not_fit_in_memory_is_an_input_error() {
+    // Found by hand while fuzzing: dt = 1e-15 used to abort the process out of memory.
+    let cycle = PickAndPlaceCycle::new(CycleSettings::default(), &Par2Geometry::default()).unwrap();
+    let error = cycle.sample(1e-15).unwrap_err();
+    assert!(matches!(&error, Error::Input(m) if m.contains("samples")), "{error}");
+}

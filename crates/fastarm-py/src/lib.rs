@@ -16,6 +16,7 @@ use pyo3::prelude::*;
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("MAX_SAMPLES", fastarm_core::sim::MAX_SAMPLES)?;
     fivebar::register(m)?;
     estimate::register(m)?;
     par2::register(m)?;

@@ -293,7 +293,10 @@ impl PickAndPlaceCycle {
             )));
         }
         // The small allowance keeps the last sample when duration/dt is an integer up to rounding.
-        let count = (self.duration() / sampling_period + 1e-9).floor() as usize + 1;
+        let count = crate::sim::check_sample_count(
+            "the pick-and-place reference",
+            (self.duration() / sampling_period + 1e-9).floor() + 1.0,
+        )?;
         let mut samples = ReferenceSamples::with_capacity(count);
         for k in 0..count {
             samples.push(&self.evaluate(k as f64 * sampling_period)?);
@@ -337,6 +340,14 @@ fn validate_timing(settings: &CycleSettings) -> Result<(), Error> {
     }
     if settings.cycles == 0 {
         return Err(Error::Input("pick-and-place cycles = 0: must be at least 1".to_string()));
+    }
+    // Each cycle has two arrivals and its samples; a count no run can hold is refused here.
+    if settings.cycles > crate::sim::MAX_SAMPLES / 2 {
+        return Err(Error::Input(format!(
+            "pick-and-place cycles = {}: at most {} (the runs would not fit in memory)",
+            settings.cycles,
+            crate::sim::MAX_SAMPLES / 2
+        )));
     }
     Ok(())
 }
