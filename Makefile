@@ -26,7 +26,7 @@ demo: setup
 
 	$(BIN)/fastarm reproduce all --output-dir results
 
-test: setup test-rust test-c test-python
+test: setup test-rust test-c test-python fuzz-smoke
 
 test-rust:
 	cargo test --release --workspace --exclude fastarm-py
@@ -49,6 +49,15 @@ c-example: capi
 	mkdir -p target/c
 	gcc $(C_FLAGS) examples/c/estimate_csv.c target/release/libfastarm.a $(C_LIBS) -o target/c/estimate_csv
 
+# Real-time loop measurement (not part of `make test`): controller + observer + plant at 2 kHz
+# against absolute deadlines for RT_SECONDS; reports latency percentiles and deadline misses.
+.PHONY: rt-check
+RT_SECONDS ?= 10
+rt-check: capi
+	mkdir -p target/c
+	gcc $(C_FLAGS) examples/c/rt_check.c target/release/libfastarm.a $(C_LIBS) -o target/c/rt_check
+	target/c/rt_check $(RT_SECONDS)
+
 header:
 	FASTARM_WRITE_HEADER=1 cargo test --release -p fastarm-capi --test header
 
@@ -63,3 +72,40 @@ bench: setup
 	cargo bench -p fastarm-core --bench filters -- --warm-up-time 1 --measurement-time 3
 	mkdir -p results
 	$(BIN)/fastarm bench --json results/bench.json
+
+# Fuzzing, with cargo-fuzz (libFuzzer, nightly Rust) for the TOML parameter reader and the C
+# ABI, and atheris for the Python CSV reader (the `fuzz` extra). `make fuzz-smoke` (part of
+# `make test`) runs each target for FUZZ_SMOKE_SECONDS, `make fuzz` for FUZZ_SECONDS each.
+# Corpora grow in fuzz/corpus/ (not in git) from the seeds in fuzz/seeds/; a crash is written
+# to fuzz/artifacts/<target>/ (cargo-fuzz) or ./crash-* (atheris) and fails the run.
+.PHONY: fuzz fuzz-smoke fuzz-tools
+FUZZ_TARGETS := toml_parameters c_abi
+FUZZ_SMOKE_SECONDS ?= 30
+FUZZ_SECONDS ?= 600
+FUZZ_STAMP := $(VENV)/.fuzz-installed
+
+fuzz-tools: setup $(FUZZ_STAMP)
+	@rustup toolchain list | grep -q '^nightly' || rustup toolchain install nightly --profile minimal
+	@command -v cargo-fuzz > /dev/null || cargo install --locked cargo-fuzz
+
+$(FUZZ_STAMP): pyproject.toml $(STAMP)
+	$(BIN)/python -c 'import tomllib; print("\n".join(tomllib.load(open("pyproject.toml", "rb"))["project"]["optional-dependencies"]["fuzz"]))' > $(VENV)/fuzz-requirements.txt
+	$(BIN)/pip install --quiet --disable-pip-version-check -r $(VENV)/fuzz-requirements.txt
+	touch $@
+
+define fuzz_run
+	cd fuzz && cargo +nightly fuzz build
+	cd fuzz && for target in $(FUZZ_TARGETS); do \
+	    mkdir -p corpus/$$target && \
+	    cargo +nightly fuzz run $$target corpus/$$target seeds/$$target -- -max_total_time=$(1) -print_final_stats=1 || exit 1; \
+	done
+	mkdir -p fuzz/corpus/measurement_csv
+	$(BIN)/python fuzz/python/fuzz_measurement_csv.py fuzz/corpus/measurement_csv fuzz/seeds/measurement_csv \
+	    -max_total_time=$(1) -print_final_stats=1
+endef
+
+fuzz-smoke: fuzz-tools
+	$(call fuzz_run,$(FUZZ_SMOKE_SECONDS))
+
+fuzz: fuzz-tools
+	$(call fuzz_run,$(FUZZ_SECONDS))
