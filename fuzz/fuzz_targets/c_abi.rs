@@ -187,10 +187,9 @@ fn bits(estimate: &FastarmFiveBarEstimate) -> Vec<u64> {
 fuzz_target!(|session: Session| {
     let c = &session.config;
     let mut config = std::mem::MaybeUninit::<FastarmFiveBarEstimatorConfig>::uninit();
-    assert_eq!(
-        no_panic(fastarm_fivebar_estimator_default_config(config.as_mut_ptr()), "default_config"),
-        FastarmStatus::Ok
-    );
+    // SAFETY: a writable, properly aligned config.
+    let status = unsafe { fastarm_fivebar_estimator_default_config(config.as_mut_ptr()) };
+    assert_eq!(no_panic(status, "default_config"), FastarmStatus::Ok);
     // SAFETY: filled by default_config.
     let mut config = unsafe { config.assume_init() };
     config.filter = i32::from(c.filter % 4);

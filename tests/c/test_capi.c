@@ -117,9 +117,235 @@ static void bad_calls_return_codes_and_leave_the_estimator_unchanged(void) {
     fastarm_fivebar_estimator_destroy(NULL);
 }
 
+/* The PAR2 controller with its observer: a closed loop in C, reset, and every kind of bad call. */
+static int same_par2_state(const FastarmPar2ControllerState *a, const FastarmPar2ControllerState *b) {
+    return a->steps == b->steps && memcmp(a->estimated_position, b->estimated_position, sizeof a->estimated_position) == 0 &&
+           memcmp(a->estimated_velocity, b->estimated_velocity, sizeof a->estimated_velocity) == 0 &&
+           memcmp(a->parameter_deviation, b->parameter_deviation, sizeof a->parameter_deviation) == 0 &&
+           memcmp(a->commanded_torque, b->commanded_torque, sizeof a->commanded_torque) == 0 &&
+           memcmp(a->torque, b->torque, sizeof a->torque) == 0 && a->saturations == b->saturations &&
+           a->projections == b->projections;
+}
+
+static int same_plant_state(const FastarmPar2PlantState *a, const FastarmPar2PlantState *b) {
+    return a->time == b->time && memcmp(a->position, b->position, sizeof a->position) == 0 &&
+           memcmp(a->velocity, b->velocity, sizeof a->velocity) == 0;
+}
+
+/* Runs reference, controller and plant for `steps` periods from the reference's start; returns
+ * the largest tracking error (rad) and the largest |torque| (N m), and the final torque. */
+static void run_par2(FastarmPar2Controller *c, FastarmPar2Plant *p, FastarmPar2Reference *r, int steps,
+                     double *largest_error, double *largest_torque, double last_torque[2]) {
+    double q_d[2], dq_d[2], ddq_d[2], torque[2] = {0.0, 0.0};
+    FastarmPar2PlantState plant;
+    *largest_error = 0.0;
+    *largest_torque = 0.0;
+    CHECK(fastarm_par2_reference_evaluate(r, 0.0, q_d, 2, dq_d, 2, ddq_d, 2) == FASTARM_STATUS_OK);
+    CHECK(fastarm_par2_plant_reset(p, q_d, 2) == FASTARM_STATUS_OK);
+    CHECK(fastarm_par2_controller_reset(c, q_d, 2) == FASTARM_STATUS_OK);
+    for (int k = 0; k < steps; ++k) {
+        int ok = fastarm_par2_reference_evaluate(r, k * FASTARM_PAR2_SAMPLE_PERIOD, q_d, 2, dq_d, 2, ddq_d, 2) ==
+                     FASTARM_STATUS_OK &&
+                 fastarm_par2_plant_read(p, &plant) == FASTARM_STATUS_OK &&
+                 fastarm_par2_controller_step(c, plant.position, 2, q_d, 2, dq_d, 2, ddq_d, 2, torque, 2) ==
+                     FASTARM_STATUS_OK &&
+                 fastarm_par2_plant_step(p, torque, 2) == FASTARM_STATUS_OK;
+        if (!ok) {
+            CHECK(ok);
+            return;
+        }
+        for (int j = 0; j < FASTARM_PAR2_JOINTS; ++j) {
+            *largest_error = fmax(*largest_error, fabs(plant.position[j] - q_d[j]));
+            *largest_torque = fmax(*largest_torque, fabs(torque[j]));
+        }
+    }
+    last_torque[0] = torque[0];
+    last_torque[1] = torque[1];
+}
+
+static void par2_loop_tracks_the_cycle_and_reset_repeats_it(void) {
+    const double degree = 3.141592653589793 / 180.0;
+    FastarmPar2Reference *r = NULL;
+    CHECK(fastarm_par2_reference_create(2, &r) == FASTARM_STATUS_OK && r != NULL);
+    double duration = 0.0, q0[2], dq0[2], ddq0[2];
+    CHECK(fastarm_par2_reference_duration(r, &duration) == FASTARM_STATUS_OK && fabs(duration - 0.8) < 1e-12);
+    CHECK(fastarm_par2_reference_evaluate(r, 0.0, q0, 2, dq0, 2, ddq0, 2) == FASTARM_STATUS_OK);
+    FastarmPar2Plant *p = NULL;
+    CHECK(fastarm_par2_plant_create(q0, 2, &p) == FASTARM_STATUS_OK && p != NULL);
+    const int controllers[3] = {FASTARM_CONTROLLER_PD, FASTARM_CONTROLLER_DUAL_MODE, FASTARM_CONTROLLER_DUAL_MODE_TABLE2};
+    const double largest_error_degrees[3] = {5.0, 2.0, 3.0}; /* measured: 3.7, 1.3, 2.3 */
+    for (int i = 0; i < 3; ++i) {
+        for (int observer = 0; observer < 2; ++observer) {
+            FastarmPar2ControllerConfig config;
+            CHECK(fastarm_par2_controller_default_config(&config) == FASTARM_STATUS_OK);
+            CHECK(config.controller == FASTARM_CONTROLLER_DUAL_MODE && config.torque_limit == 483.0);
+            config.controller = controllers[i];
+            config.observer = observer;
+            FastarmPar2Controller *c = NULL;
+            CHECK(fastarm_par2_controller_create(&config, &c) == FASTARM_STATUS_OK && c != NULL);
+            double error, torque, last[2], again_last[2];
+            run_par2(c, p, r, 1000, &error, &torque, last); /* 0.5 s of the 20 G cycle from rest */
+            CHECK(torque <= config.torque_limit && torque > 0.0);
+            FastarmPar2ControllerState state, again;
+            CHECK(fastarm_par2_controller_read(c, &state) == FASTARM_STATUS_OK && state.steps == 1000);
+            if (observer == FASTARM_OBSERVER_MODEL_BASED) {
+                /* The linear observer lags at 20 G; with the model-based one every controller tracks. */
+                CHECK(error < largest_error_degrees[i] * degree);
+                CHECK(state.saturations == 0);
+            }
+            CHECK(memcmp(state.torque, last, sizeof last) == 0);
+            CHECK(isfinite(state.estimated_velocity[0]) && isfinite(state.estimated_velocity[1]));
+            if (controllers[i] == FASTARM_CONTROLLER_PD)
+                CHECK(state.parameter_deviation[0] == 0.0 && state.parameter_deviation[3] == 0.0);
+            else
+                CHECK(state.parameter_deviation[0] != 0.0);
+            run_par2(c, p, r, 1000, &error, &torque, again_last); /* reset: the same run again */
+            CHECK(fastarm_par2_controller_read(c, &again) == FASTARM_STATUS_OK);
+            CHECK(same_par2_state(&state, &again));
+            fastarm_par2_controller_destroy(c);
+        }
+    }
+    /* A torque limit below the loop's needs is applied and counted. */
+    FastarmPar2ControllerConfig config;
+    fastarm_par2_controller_default_config(&config);
+    config.torque_limit = 0.5;
+    FastarmPar2Controller *c = NULL;
+    CHECK(fastarm_par2_controller_create(&config, &c) == FASTARM_STATUS_OK);
+    double error, torque, last[2];
+    run_par2(c, p, r, 100, &error, &torque, last);
+    FastarmPar2ControllerState state;
+    CHECK(fastarm_par2_controller_read(c, &state) == FASTARM_STATUS_OK);
+    CHECK(torque <= 0.5 && state.saturations > 0);
+    fastarm_par2_controller_destroy(c);
+    fastarm_par2_plant_destroy(p);
+    fastarm_par2_reference_destroy(r);
+}
+
+static void par2_bad_calls_return_codes_and_leave_the_state_unchanged(void) {
+    FastarmPar2ControllerConfig config, bad;
+    FastarmPar2Controller *c = NULL;
+    CHECK(fastarm_par2_controller_default_config(NULL) == FASTARM_STATUS_NULL_POINTER);
+    CHECK(fastarm_par2_controller_default_config(&config) == FASTARM_STATUS_OK);
+    CHECK(fastarm_par2_controller_create(NULL, &c) == FASTARM_STATUS_NULL_POINTER);
+    CHECK(strstr(fastarm_last_error_message(), "config") != NULL);
+    CHECK(fastarm_par2_controller_create(&config, NULL) == FASTARM_STATUS_NULL_POINTER);
+    bad = config;
+    bad.controller = 7;
+    CHECK(fastarm_par2_controller_create(&bad, &c) == FASTARM_STATUS_INPUT_ERROR);
+    CHECK(strstr(fastarm_last_error_message(), "FASTARM_CONTROLLER_") != NULL);
+    bad = config;
+    bad.observer = -1;
+    CHECK(fastarm_par2_controller_create(&bad, &c) == FASTARM_STATUS_INPUT_ERROR);
+    bad = config;
+    bad.torque_limit = NAN;
+    CHECK(fastarm_par2_controller_create(&bad, &c) == FASTARM_STATUS_INPUT_ERROR);
+    bad.torque_limit = -1.0;
+    CHECK(fastarm_par2_controller_create(&bad, &c) == FASTARM_STATUS_PARAMETER_ERROR);
+    bad = config;
+    bad.adaptation_gain = NAN;
+    CHECK(fastarm_par2_controller_create(&bad, &c) == FASTARM_STATUS_INPUT_ERROR);
+    bad = config;
+    bad.parameter_bound = INFINITY;
+    CHECK(fastarm_par2_controller_create(&bad, &c) == FASTARM_STATUS_INPUT_ERROR);
+    bad.parameter_bound = 0.0;
+    CHECK(fastarm_par2_controller_create(&bad, &c) == FASTARM_STATUS_PARAMETER_ERROR);
+    CHECK(c == NULL);
+    CHECK(fastarm_par2_controller_create(&config, &c) == FASTARM_STATUS_OK);
+
+    double q[2] = {-2.9, -1.1}, q_d[2] = {-2.91, -1.1}, zero[2] = {0.0, 0.0}, torque[2];
+    double nan2[2] = {NAN, 0.0}, inf2[2] = {0.0, -INFINITY};
+    CHECK(fastarm_par2_controller_step(c, q, 2, q_d, 2, zero, 2, zero, 2, torque, 2) == FASTARM_STATUS_OK);
+    FastarmPar2ControllerState before, after;
+    CHECK(fastarm_par2_controller_read(c, &before) == FASTARM_STATUS_OK && before.steps == 1);
+    double untouched[2] = {7.0, 7.0};
+    CHECK(fastarm_par2_controller_step(NULL, q, 2, q_d, 2, zero, 2, zero, 2, untouched, 2) == FASTARM_STATUS_NULL_POINTER);
+    CHECK(fastarm_par2_controller_step(c, NULL, 2, q_d, 2, zero, 2, zero, 2, untouched, 2) == FASTARM_STATUS_NULL_POINTER);
+    CHECK(strstr(fastarm_last_error_message(), "q_measured") != NULL);
+    CHECK(fastarm_par2_controller_step(c, q, 2, NULL, 2, zero, 2, zero, 2, untouched, 2) == FASTARM_STATUS_NULL_POINTER);
+    CHECK(fastarm_par2_controller_step(c, q, 2, q_d, 2, NULL, 2, zero, 2, untouched, 2) == FASTARM_STATUS_NULL_POINTER);
+    CHECK(fastarm_par2_controller_step(c, q, 2, q_d, 2, zero, 2, NULL, 2, untouched, 2) == FASTARM_STATUS_NULL_POINTER);
+    CHECK(fastarm_par2_controller_step(c, q, 2, q_d, 2, zero, 2, zero, 2, NULL, 2) == FASTARM_STATUS_NULL_POINTER);
+    CHECK(fastarm_par2_controller_step(c, q, 1, q_d, 2, zero, 2, zero, 2, untouched, 2) == FASTARM_STATUS_WRONG_SIZE);
+    CHECK(fastarm_par2_controller_step(c, q, 2, q_d, 3, zero, 2, zero, 2, untouched, 2) == FASTARM_STATUS_WRONG_SIZE);
+    CHECK(fastarm_par2_controller_step(c, q, 2, q_d, 2, zero, 0, zero, 2, untouched, 2) == FASTARM_STATUS_WRONG_SIZE);
+    CHECK(fastarm_par2_controller_step(c, q, 2, q_d, 2, zero, 2, zero, 4, untouched, 2) == FASTARM_STATUS_WRONG_SIZE);
+    CHECK(fastarm_par2_controller_step(c, q, 2, q_d, 2, zero, 2, zero, 2, untouched, 1) == FASTARM_STATUS_WRONG_SIZE);
+    CHECK(strstr(fastarm_last_error_message(), "torque_out") != NULL);
+    CHECK(fastarm_par2_controller_step(c, nan2, 2, q_d, 2, zero, 2, zero, 2, untouched, 2) == FASTARM_STATUS_INPUT_ERROR);
+    CHECK(fastarm_par2_controller_step(c, q, 2, nan2, 2, zero, 2, zero, 2, untouched, 2) == FASTARM_STATUS_INPUT_ERROR);
+    CHECK(fastarm_par2_controller_step(c, q, 2, q_d, 2, inf2, 2, zero, 2, untouched, 2) == FASTARM_STATUS_INPUT_ERROR);
+    CHECK(fastarm_par2_controller_step(c, q, 2, q_d, 2, zero, 2, nan2, 2, untouched, 2) == FASTARM_STATUS_INPUT_ERROR);
+    CHECK(strstr(fastarm_last_error_message(), "must be finite") != NULL);
+    CHECK(untouched[0] == 7.0 && untouched[1] == 7.0);
+    CHECK(fastarm_par2_controller_reset(NULL, q, 2) == FASTARM_STATUS_NULL_POINTER);
+    CHECK(fastarm_par2_controller_reset(c, NULL, 2) == FASTARM_STATUS_NULL_POINTER);
+    CHECK(fastarm_par2_controller_reset(c, q, 3) == FASTARM_STATUS_WRONG_SIZE);
+    CHECK(fastarm_par2_controller_reset(c, nan2, 2) == FASTARM_STATUS_INPUT_ERROR);
+    CHECK(fastarm_par2_controller_read(c, &after) == FASTARM_STATUS_OK);
+    CHECK(same_par2_state(&before, &after));
+    CHECK(fastarm_par2_controller_read(NULL, &after) == FASTARM_STATUS_NULL_POINTER);
+    CHECK(fastarm_par2_controller_read(c, NULL) == FASTARM_STATUS_NULL_POINTER);
+    CHECK(fastarm_par2_controller_reset(c, q, 2) == FASTARM_STATUS_OK);
+    CHECK(fastarm_par2_controller_read(c, &after) == FASTARM_STATUS_OK);
+    CHECK(after.steps == 0 && after.estimated_position[0] == q[0] && after.estimated_velocity[1] == 0.0);
+    fastarm_par2_controller_destroy(c);
+    fastarm_par2_controller_destroy(NULL);
+
+    FastarmPar2Plant *p = NULL;
+    double far[2] = {3.0, -3.0};
+    CHECK(fastarm_par2_plant_create(NULL, 2, &p) == FASTARM_STATUS_NULL_POINTER);
+    CHECK(fastarm_par2_plant_create(q, 1, &p) == FASTARM_STATUS_WRONG_SIZE);
+    CHECK(fastarm_par2_plant_create(nan2, 2, &p) == FASTARM_STATUS_INPUT_ERROR);
+    CHECK(fastarm_par2_plant_create(far, 2, &p) == FASTARM_STATUS_GEOMETRY_ERROR);
+    CHECK(fastarm_par2_plant_create(q, 2, NULL) == FASTARM_STATUS_NULL_POINTER);
+    CHECK(p == NULL);
+    CHECK(fastarm_par2_plant_create(q, 2, &p) == FASTARM_STATUS_OK);
+    CHECK(fastarm_par2_plant_step(p, zero, 2) == FASTARM_STATUS_OK);
+    FastarmPar2PlantState plant_before, plant_after;
+    CHECK(fastarm_par2_plant_read(p, &plant_before) == FASTARM_STATUS_OK && plant_before.time == FASTARM_PAR2_SAMPLE_PERIOD);
+    CHECK(fastarm_par2_plant_step(NULL, zero, 2) == FASTARM_STATUS_NULL_POINTER);
+    CHECK(fastarm_par2_plant_step(p, NULL, 2) == FASTARM_STATUS_NULL_POINTER);
+    CHECK(fastarm_par2_plant_step(p, zero, 3) == FASTARM_STATUS_WRONG_SIZE);
+    CHECK(fastarm_par2_plant_step(p, nan2, 2) == FASTARM_STATUS_INPUT_ERROR);
+    CHECK(fastarm_par2_plant_step(p, inf2, 2) == FASTARM_STATUS_INPUT_ERROR);
+    CHECK(fastarm_par2_plant_reset(p, far, 2) == FASTARM_STATUS_GEOMETRY_ERROR);
+    CHECK(fastarm_par2_plant_reset(p, NULL, 2) == FASTARM_STATUS_NULL_POINTER);
+    CHECK(fastarm_par2_plant_reset(NULL, q, 2) == FASTARM_STATUS_NULL_POINTER);
+    CHECK(fastarm_par2_plant_read(p, &plant_after) == FASTARM_STATUS_OK);
+    CHECK(same_plant_state(&plant_before, &plant_after));
+    CHECK(fastarm_par2_plant_read(p, NULL) == FASTARM_STATUS_NULL_POINTER);
+    CHECK(fastarm_par2_plant_read(NULL, &plant_after) == FASTARM_STATUS_NULL_POINTER);
+    fastarm_par2_plant_destroy(p);
+    fastarm_par2_plant_destroy(NULL);
+
+    FastarmPar2Reference *r = NULL;
+    CHECK(fastarm_par2_reference_create(0, &r) == FASTARM_STATUS_INPUT_ERROR);
+    CHECK(fastarm_par2_reference_create(1, NULL) == FASTARM_STATUS_NULL_POINTER);
+    CHECK(r == NULL);
+    CHECK(fastarm_par2_reference_create(1, &r) == FASTARM_STATUS_OK);
+    double a[2] = {7.0, 7.0}, b[2] = {7.0, 7.0}, d[2] = {7.0, 7.0}, duration;
+    CHECK(fastarm_par2_reference_evaluate(NULL, 0.0, a, 2, b, 2, d, 2) == FASTARM_STATUS_NULL_POINTER);
+    CHECK(fastarm_par2_reference_evaluate(r, 0.0, NULL, 2, b, 2, d, 2) == FASTARM_STATUS_NULL_POINTER);
+    CHECK(fastarm_par2_reference_evaluate(r, 0.0, a, 2, NULL, 2, d, 2) == FASTARM_STATUS_NULL_POINTER);
+    CHECK(fastarm_par2_reference_evaluate(r, 0.0, a, 2, b, 2, NULL, 2) == FASTARM_STATUS_NULL_POINTER);
+    CHECK(fastarm_par2_reference_evaluate(r, 0.0, a, 2, b, 1, d, 2) == FASTARM_STATUS_WRONG_SIZE);
+    CHECK(fastarm_par2_reference_evaluate(r, NAN, a, 2, b, 2, d, 2) == FASTARM_STATUS_INPUT_ERROR);
+    CHECK(fastarm_par2_reference_evaluate(r, -0.1, a, 2, b, 2, d, 2) == FASTARM_STATUS_INPUT_ERROR);
+    CHECK(fastarm_par2_reference_evaluate(r, INFINITY, a, 2, b, 2, d, 2) == FASTARM_STATUS_INPUT_ERROR);
+    CHECK(a[0] == 7.0 && b[1] == 7.0 && d[0] == 7.0);
+    CHECK(fastarm_par2_reference_evaluate(r, 5.0, a, 2, b, 2, d, 2) == FASTARM_STATUS_OK); /* after the end: at rest */
+    CHECK(b[0] == 0.0 && b[1] == 0.0 && d[0] == 0.0);
+    CHECK(fastarm_par2_reference_duration(r, NULL) == FASTARM_STATUS_NULL_POINTER);
+    CHECK(fastarm_par2_reference_duration(NULL, &duration) == FASTARM_STATUS_NULL_POINTER);
+    fastarm_par2_reference_destroy(r);
+    fastarm_par2_reference_destroy(NULL);
+}
+
 int main(void) {
     every_filter_runs_and_reset_repeats_it();
     bad_calls_return_codes_and_leave_the_estimator_unchanged();
+    par2_loop_tracks_the_cycle_and_reset_repeats_it();
+    par2_bad_calls_return_codes_and_leave_the_state_unchanged();
     printf("%d passed, %d failed\n", checks - failures, failures);
     return failures ? 1 : 0;
 }

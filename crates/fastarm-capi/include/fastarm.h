@@ -46,6 +46,33 @@
 // Number of inputs per step: u1, u2 (N m).
 #define FASTARM_FIVEBAR_INPUTS 2
 
+// `controller` value: the PD controller of Table II (K_p = 94.5, K_d = 2.1, no gravity
+// compensation) `[C Table II]`.
+#define FASTARM_CONTROLLER_PD 0
+
+// `controller` value: the dual-mode controller `[C (3), (5)-(10)]` with the project's default
+// (Table II's λ, K, d̄, α; γ = 0.02, M_θ = 0.05): the run `dm`.
+#define FASTARM_CONTROLLER_DUAL_MODE 1
+
+// `controller` value: the dual-mode controller with Table II as printed (γ = 0.3345,
+// M_θ = 0.25) and the enforced projection: the run `dm_table2`.
+#define FASTARM_CONTROLLER_DUAL_MODE_TABLE2 2
+
+// `observer` value: the high-gain observer with the nominal model term `[C (4)]`.
+#define FASTARM_OBSERVER_MODEL_BASED 0
+
+// `observer` value: the linear high-gain observer (model term dropped).
+#define FASTARM_OBSERVER_LINEAR 1
+
+// Number of PAR2 joints: the length of every angle, velocity and torque array.
+#define FASTARM_PAR2_JOINTS 2
+
+// Number of dual-mode parameters: the length of θ̂ `[C (17), (18)]`.
+#define FASTARM_PAR2_PARAMETERS 4
+
+// The sample period T_s (s) of every step, controller and plant `[C Table II]`.
+#define FASTARM_PAR2_SAMPLE_PERIOD 0.0005
+
 // Result of every fastarm C function. Codes 1-4 are the core's error kinds
 // (`fastarm_core::Error::code`); 10 and up are the boundary's own.
 typedef enum {
@@ -69,6 +96,17 @@ typedef enum {
 
 // An estimator created by `fastarm_fivebar_estimator_create` (opaque).
 typedef struct FastarmFiveBarEstimator FastarmFiveBarEstimator;
+
+// A PAR2 controller created by `fastarm_par2_controller_create` (opaque).
+typedef struct FastarmPar2Controller FastarmPar2Controller;
+
+// The default PAR2 plant `[C (1)]`, `[spec par2, plant]` created by `fastarm_par2_plant_create`
+// (opaque): a stand-in for the robot in loops and tests.
+typedef struct FastarmPar2Plant FastarmPar2Plant;
+
+// The Table I pick-and-place reference `[C Table I]`, `[spec par2, trajectory]` created by
+// `fastarm_par2_reference_create` (opaque).
+typedef struct FastarmPar2Reference FastarmPar2Reference;
 
 // Settings of a five-bar estimator. Fill it with `fastarm_fivebar_estimator_default_config`
 // (the paper's settings), then change what you need. Array pointers may be NULL for the
@@ -132,6 +170,55 @@ typedef struct {
   uint64_t rejected_components;
 } FastarmFiveBarEstimate;
 
+// Settings of a PAR2 controller. Fill it with `fastarm_par2_controller_default_config`, then
+// change what you need.
+typedef struct {
+  // One of FASTARM_CONTROLLER_*.
+  int32_t controller;
+  // One of FASTARM_OBSERVER_*.
+  int32_t observer;
+  // Torque limit (N m), finite, > 0: each τ component is clipped to ±torque_limit.
+  double torque_limit;
+  // Dual-mode adaptation gain γ (finite, ≥ 0), or a negative value to keep the
+  // controller's own (0.02 or 0.3345). Ignored by PD.
+  double adaptation_gain;
+  // Dual-mode bound M_θ on ‖θ̂‖ (finite, > 0), or a negative value to keep the controller's
+  // own (0.05 or 0.25). Ignored by PD.
+  double parameter_bound;
+} FastarmPar2ControllerConfig;
+
+// What a PAR2 controller did at its last step.
+typedef struct {
+  // Steps made since creation or reset.
+  uint64_t steps;
+  // The observer's q̂ (rad) used by the last step (the reset angles before any step).
+  double estimated_position[2];
+  // The observer's q̂̇ (rad/s) used by the last step (zero before any step).
+  double estimated_velocity[2];
+  // The dual-mode θ̂ = â − a_nom after the last step's update, used by the next step
+  // `[C (7)-(9)]` (zeros for PD).
+  double parameter_deviation[4];
+  // τ of the last step before saturation (N m).
+  double commanded_torque[2];
+  // τˢ of the last step (N m), the torque returned by the step.
+  double torque[2];
+  // Steps since creation or reset at which a torque component was clipped.
+  uint64_t saturations;
+  // Steps since creation or reset at which the dual-mode update was projected onto the
+  // ball ‖θ̂‖ ≤ M_θ `[spec par2, erratum 4]`.
+  uint64_t projections;
+} FastarmPar2ControllerState;
+
+// The state of a simulated PAR2.
+typedef struct {
+  // Time since creation or reset (s): steps × T_s.
+  double time;
+  // Joint angles q (rad).
+  double position[2];
+  // Joint velocities q̇ (rad/s).
+  double velocity[2];
+} FastarmPar2PlantState;
+
 #ifdef __cplusplus
 extern "C" {
 #endif // __cplusplus
@@ -143,6 +230,9 @@ const char *fastarm_last_error_message(void);
 // Fills `config` with the paper's settings: augmented UKF, consistent formulation, jitter
 // repair, α = 0.001, β = 2, κ = 0, no innovation gate, and NULL arrays (the paper's x0, P0,
 // Q, R).
+//
+// # Safety
+// `config` is NULL or points to a writable config.
 FastarmStatus fastarm_fivebar_estimator_default_config(FastarmFiveBarEstimatorConfig *config);
 
 // Creates an estimator on the paper's robot (Tables 1 and 2) and writes its handle to `out`.
@@ -185,6 +275,139 @@ FastarmStatus fastarm_fivebar_estimator_reset(FastarmFiveBarEstimator *estimator
 // # Safety
 // `estimator` is NULL or a live handle, not used afterwards.
 void fastarm_fivebar_estimator_destroy(FastarmFiveBarEstimator *estimator);
+
+// Fills `config` with the defaults: the dual-mode controller with the project's default
+// (FASTARM_CONTROLLER_DUAL_MODE), the model-based observer (ε = 0.002, η1 = η2 = 1
+// `[C Table II]`), the plant's torque limit 483 N m, and γ, M_θ kept (−1).
+//
+// # Safety
+// `config` is NULL or writable.
+FastarmStatus fastarm_par2_controller_default_config(FastarmPar2ControllerConfig *config);
+
+// Creates a PAR2 controller and its observer on the nominal simplified model of the default
+// parameters `[C (13)-(18)]` and writes its handle to `out`. It starts as if reset at the
+// Table I start point: observer there at rest, θ̂ = 0. Allocates once, here; steps do not
+// allocate.
+//
+// # Safety
+// `config` points to a valid config; `out` is writable.
+FastarmStatus fastarm_par2_controller_create(const FastarmPar2ControllerConfig *config,
+                                             FastarmPar2Controller **out);
+
+// Returns the controller to its created state with the observer at `q0` (rad, 2 values):
+// q̂ = q0, q̂̇ = 0, θ̂ = 0, counts at zero, no held torque. On failure nothing changes.
+//
+// # Safety
+// `controller` is a live handle; `q0` points to `q0_len` values.
+FastarmStatus fastarm_par2_controller_reset(FastarmPar2Controller *controller,
+                                            const double *q0,
+                                            size_t q0_len);
+
+// One control period T_s = 0.5 ms at t_k: the observer update over [t_{k−1}, t_k) with the
+// previous step's measurement and τˢ `[C (4)]`, the controller on the measured angles
+// `q_measured`, the observer's q̂̇ and the reference `q_d`, `dq_d`, `ddq_d` at t_k
+// (`[C (3), (5)-(10)]` or PD `[C Table II]`), then the saturation. Writes τˢ (N m) to
+// `torque_out`. Every array has 2 values. Allocation-free; on failure nothing changes and
+// `torque_out` is not written.
+//
+// # Safety
+// `controller` is a live handle; each pointer points to its stated length.
+FastarmStatus fastarm_par2_controller_step(FastarmPar2Controller *controller,
+                                           const double *q_measured,
+                                           size_t q_measured_len,
+                                           const double *q_d,
+                                           size_t q_d_len,
+                                           const double *dq_d,
+                                           size_t dq_d_len,
+                                           const double *ddq_d,
+                                           size_t ddq_d_len,
+                                           double *torque_out,
+                                           size_t torque_out_len);
+
+// Writes the controller's state after the last step to `out`.
+//
+// # Safety
+// `controller` is a live handle; `out` is writable.
+FastarmStatus fastarm_par2_controller_read(FastarmPar2Controller *controller,
+                                           FastarmPar2ControllerState *out);
+
+// Frees a controller. NULL is accepted and does nothing.
+//
+// # Safety
+// `controller` is NULL or a live handle, not used afterwards.
+void fastarm_par2_controller_destroy(FastarmPar2Controller *controller);
+
+// Creates the default PAR2 plant at rest at `q0` (rad, 2 values, inside the working domain)
+// and writes its handle to `out`.
+//
+// # Safety
+// `q0` points to `q0_len` values; `out` is writable.
+FastarmStatus fastarm_par2_plant_create(const double *q0, size_t q0_len, FastarmPar2Plant **out);
+
+// Advances the plant over one sample period T_s with `torque` (N m, 2 values, finite) held,
+// by RK4 with equal substeps of at most 0.1 ms. The torque is applied as given (saturate it
+// first, as the controller's step does). Allocation-free; if the plant leaves its working
+// domain or diverges, FASTARM_STATUS_NUMERICAL_ERROR and nothing changes.
+//
+// # Safety
+// `plant` is a live handle; `torque` points to `torque_len` values.
+FastarmStatus fastarm_par2_plant_step(FastarmPar2Plant *plant,
+                                      const double *torque,
+                                      size_t torque_len);
+
+// Writes the plant's time, angles and velocities to `out`.
+//
+// # Safety
+// `plant` is a live handle; `out` is writable.
+FastarmStatus fastarm_par2_plant_read(FastarmPar2Plant *plant, FastarmPar2PlantState *out);
+
+// Puts the plant back at rest at `q0` (rad, 2 values) with its time at 0. On failure nothing
+// changes.
+//
+// # Safety
+// `plant` is a live handle; `q0` points to `q0_len` values.
+FastarmStatus fastarm_par2_plant_reset(FastarmPar2Plant *plant, const double *q0, size_t q0_len);
+
+// Frees a plant. NULL is accepted and does nothing.
+//
+// # Safety
+// `plant` is NULL or a live handle, not used afterwards.
+void fastarm_par2_plant_destroy(FastarmPar2Plant *plant);
+
+// Plans the Table I cycle (0.4 s period: go, dwell, back, dwell) repeated `cycles` times
+// (≥ 1) on the default geometry and writes its handle to `out`. After the last cycle the
+// reference rests at the start point.
+//
+// # Safety
+// `out` is writable.
+FastarmStatus fastarm_par2_reference_create(size_t cycles, FastarmPar2Reference **out);
+
+// Writes the joint reference at time `t` (s, finite, ≥ 0): q_d = IGM(P(t)), q̇_d = J⁻¹ ẋ,
+// q̈_d = J⁻¹(ẍ − J̇ q̇) `[spec par2, trajectory]`, 2 values each. Allocation-free; on failure
+// nothing is written.
+//
+// # Safety
+// `reference` is a live handle; each output points to its stated length of writable values.
+FastarmStatus fastarm_par2_reference_evaluate(FastarmPar2Reference *reference,
+                                              double t,
+                                              double *q_d,
+                                              size_t q_d_len,
+                                              double *dq_d,
+                                              size_t dq_d_len,
+                                              double *ddq_d,
+                                              size_t ddq_d_len);
+
+// Writes the reference's duration, cycles × 0.4 s, to `out` (s).
+//
+// # Safety
+// `reference` is a live handle; `out` is writable.
+FastarmStatus fastarm_par2_reference_duration(FastarmPar2Reference *reference, double *out);
+
+// Frees a reference. NULL is accepted and does nothing.
+//
+// # Safety
+// `reference` is NULL or a live handle, not used afterwards.
+void fastarm_par2_reference_destroy(FastarmPar2Reference *reference);
 
 #ifdef __cplusplus
 }  // extern "C"

@@ -201,8 +201,13 @@ where
 /// Fills `config` with the paper's settings: augmented UKF, consistent formulation, jitter
 /// repair, α = 0.001, β = 2, κ = 0, no innovation gate, and NULL arrays (the paper's x0, P0,
 /// Q, R).
+///
+/// # Safety
+/// `config` is NULL or points to a writable config.
 #[unsafe(no_mangle)]
-pub extern "C" fn fastarm_fivebar_estimator_default_config(config: *mut FastarmFiveBarEstimatorConfig) -> FastarmStatus {
+pub unsafe extern "C" fn fastarm_fivebar_estimator_default_config(
+    config: *mut FastarmFiveBarEstimatorConfig,
+) -> FastarmStatus {
     guard(|| {
         // SAFETY: a non-null `config` points to a writable struct (the caller's contract).
         let config = unsafe { object("config", config) }?;
