@@ -26,7 +26,7 @@ demo: setup
 
 	$(BIN)/fastarm reproduce all --output-dir results
 
-test: setup test-rust test-c test-python fuzz-smoke
+test: setup test-rust test-c fuzz-smoke test-python
 
 test-rust:
 	cargo test --release --workspace --exclude fastarm-py
@@ -97,7 +97,7 @@ define fuzz_run
 	cd fuzz && cargo +nightly fuzz build
 	cd fuzz && for target in $(FUZZ_TARGETS); do \
 	    mkdir -p corpus/$$target && \
-	    cargo +nightly fuzz run $$target corpus/$$target seeds/$$target -- -max_total_time=$(1) -print_final_stats=1 || exit 1; \
+	    cargo +nightly fuzz run $$target corpus/$$target seeds/$$target -- -max_total_time=$(1) -print_final_stats=1 -print_funcs=0 || exit 1; \
 	done
 	mkdir -p fuzz/corpus/measurement_csv
 	$(BIN)/python fuzz/python/fuzz_measurement_csv.py fuzz/corpus/measurement_csv fuzz/seeds/measurement_csv \
