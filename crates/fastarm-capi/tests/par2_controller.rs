@@ -73,21 +73,26 @@ fn read(handle: *mut FastarmPar2Controller) -> FastarmPar2ControllerState {
 
 /// Runs the core's closed loop (pre-roll and 0.3 s of the cycle) and feeds every sample's
 /// measurement and reference to the C ABI: torques, velocity estimates and θ̂ must be equal.
-fn matches_closed_loop(settings: ControllerSettings, controller: i32, velocity_source: VelocitySource, observer: i32) {
+fn matches_closed_loop(
+    settings: ControllerSettings,
+    controller: i32,
+    velocity_source: VelocitySource,
+    observer: i32,
+) -> Result<(), fastarm_core::Error> {
     let plant = Par2Plant::default();
     let nominal = Par2Simplified::default();
-    let cycle = PickAndPlaceCycle::new(CycleSettings::default(), plant.geometry()).expect("Table I is valid");
+    let cycle = PickAndPlaceCycle::new(CycleSettings::default(), plant.geometry())?;
     let loop_settings = ClosedLoopSettings { velocity_source, ..ClosedLoopSettings::default() };
     let mut closed_loop =
-        ClosedLoop::new(&plant, &nominal, &cycle, &settings, &loop_settings).expect("the closed loop builds");
+        ClosedLoop::new(&plant, &nominal, &cycle, &settings, &loop_settings)?;
     let handle = create(controller, observer);
-    let start: [f64; 2] = cycle.evaluate(0.0).expect("t = 0 evaluates").joint_position.into();
+    let start: [f64; 2] = cycle.evaluate(0.0)?.joint_position.into();
     assert_eq!(unsafe { fastarm_par2_controller_reset(handle, start.as_ptr(), 2) }, FastarmStatus::Ok);
     let mut saturations = 0;
     let mut projections = 0;
     let samples = closed_loop.pre_roll_samples() + 600;
     for k in 0..samples {
-        let sample = closed_loop.step().expect("the closed loop steps");
+        let sample = closed_loop.step()?;
         let q: [f64; 2] = sample.measured_position.into();
         let q_d: [f64; 2] = sample.reference.position.into();
         let dq_d: [f64; 2] = sample.reference.velocity.into();
@@ -122,6 +127,7 @@ fn matches_closed_loop(settings: ControllerSettings, controller: i32, velocity_s
         assert_eq!((state.steps, state.saturations, state.projections), (k as u64 + 1, saturations, projections));
     }
     unsafe { fastarm_par2_controller_destroy(handle) };
+    Ok(())
 }
 
 #[test]
@@ -130,33 +136,33 @@ fn the_sample_period_is_table_two() {
 }
 
 #[test]
-fn pd_with_the_model_based_observer_equals_the_closed_loop() {
+fn pd_with_the_model_based_observer_equals_the_closed_loop() -> Result<(), fastarm_core::Error> {
     matches_closed_loop(
         ControllerSettings::table2_pd(),
         FASTARM_CONTROLLER_PD,
         VelocitySource::ModelBasedObserver,
         FASTARM_OBSERVER_MODEL_BASED,
-    );
+    )
 }
 
 #[test]
-fn project_dual_mode_with_the_model_based_observer_equals_the_closed_loop() {
+fn project_dual_mode_with_the_model_based_observer_equals_the_closed_loop() -> Result<(), fastarm_core::Error> {
     matches_closed_loop(
         ControllerSettings::project_dual_mode(),
         FASTARM_CONTROLLER_DUAL_MODE,
         VelocitySource::ModelBasedObserver,
         FASTARM_OBSERVER_MODEL_BASED,
-    );
+    )
 }
 
 #[test]
-fn table_two_dual_mode_with_the_linear_observer_equals_the_closed_loop() {
+fn table_two_dual_mode_with_the_linear_observer_equals_the_closed_loop() -> Result<(), fastarm_core::Error> {
     matches_closed_loop(
         ControllerSettings::table2_dual_mode(),
         FASTARM_CONTROLLER_DUAL_MODE_TABLE2,
         VelocitySource::LinearObserver,
         FASTARM_OBSERVER_LINEAR,
-    );
+    )
 }
 
 #[test]
