@@ -23,8 +23,8 @@ $(STAMP): $(RUST_SOURCES)
 	touch $@
 
 demo: setup
-
-	$(BIN)/fastarm reproduce all --output-dir results
+	$(BIN)/fastarm sweep examples/sweeps/acceleration_payload.toml --output results/sweeps/acceleration_payload
+	$(BIN)/fastarm reproduce all --output-dir results --sweep results/sweeps/acceleration_payload
 
 test: setup test-rust test-c fuzz-smoke test-python
 

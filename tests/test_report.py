@@ -37,3 +37,12 @@ def test_report_html_renders_in_headless_chromium(tmp_path):
              f"--user-data-dir={tmp_path / 'profile'}", "--window-size=1200,3000", f"--screenshot={shot}"]
     subprocess.run([browser, *flags, (tmp_path / "report.html").as_uri()], capture_output=True, timeout=120)
     assert shot.exists() and shot.stat().st_size > 100_000, "the page rendered (nearly) empty"
+
+
+def test_sections_sit_one_level_below_the_report_title(tmp_path):
+    from fastarm.report import write_report
+
+    (tmp_path / "a.png").write_bytes(b"\x89PNG\r\n\x1a\n")
+    write_report(tmp_path, ["# First\n\ntext\n\n## Detail\n\n![x](a.png)", "# Second\n"], title="T")
+    headings = [line for line in (tmp_path / "report.md").read_text().splitlines() if line.startswith("#")]
+    assert headings == ["# T", "## First", "### Detail", "## Second"]

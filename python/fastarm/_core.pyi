@@ -68,3 +68,25 @@ class FiveBarMonteCarlo:
     def rows(self) -> tuple[int, int]: ...
     def run_chunk(self, start: int, end: int) -> MonteCarloChunk: ...
     def summarise(self, chunks: list[MonteCarloChunk]) -> dict[str, object]: ...
+
+def par2_closed_loop(
+    controller: str,
+    velocity: str = "model-based",
+    cycles: int = 3,
+    adaptation_gain: float | None = None,
+    parameter_bound: float | None = None,
+    observer_initial_error: list[float] | None = None,
+    position_noise: float | None = None,
+    seed: int = 0,
+    parameters: dict[str, float] | None = None,
+    *,
+    max_acceleration: float | None = None,
+    max_velocity: float | None = None,
+    period: float | None = None,
+    encoder_counts: float | None = None,
+    observer_epsilon: float | None = None,
+    nominal_scale: float | None = None,
+    kp: float | None = None,
+    kd: float | None = None,
+    feedback_gain: float | None = None,
+) -> dict[str, object]: ...

@@ -7,7 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from . import __version__, bench, fivebar, montecarlo
+from . import __version__, bench, fivebar, montecarlo, sweep
 from .errors import FastarmError, InputError
 
 __all__ = ["main"]
@@ -45,6 +45,7 @@ def _parser() -> argparse.ArgumentParser:
     _add_params(commands)
     montecarlo.add_command(commands)
     bench.add_command(commands)
+    sweep.add_command(commands)
     return parser
 
 
@@ -194,6 +195,8 @@ def _add_reproduce(commands) -> None:
     parser.add_argument("experiment", choices=["fivebar", "par2", "all"], help="which paper (all: both, one report)")
     parser.add_argument("--output-dir", type=Path, default=Path("results"), help="folder to write (default %(default)s)")
     parser.add_argument("--seed", type=int, default=1, help="measurement noise seed (default %(default)s)")
+    parser.add_argument("--sweep", type=Path, metavar="DIR", help="all only: add the sweep section from the result "
+                        "folder of `fastarm sweep` (figures in OUTPUT_DIR/sweep)")
     parser.set_defaults(run=_reproduce)
 
 
@@ -201,6 +204,10 @@ def _reproduce(args) -> int:
     from .experiments import fivebar_reproduction as fivebar_paper
     from .experiments import par2_reproduction as par2_paper
 
+    if args.sweep is not None and args.experiment != "all":
+        raise InputError("--sweep needs the experiment 'all'")
+    if args.sweep is not None:
+        sweep.read_results(args.sweep)  # fail before the long runs if the folder holds no sweep result
     sections = []
     if args.experiment in ("fivebar", "all"):
         folder = args.output_dir if args.experiment == "fivebar" else args.output_dir / "fivebar"
@@ -216,6 +223,10 @@ def _reproduce(args) -> int:
         print(f"PAR2: DM over PD {gain['peak_to_peak_pct']:.1f} % overall, {gain['stop_peak_to_peak_pct']:.1f} % at the "
               "stop points (paper: 37 %, 70 %)")
         sections.append(par2_paper.report_markdown(result, prefix="par2/"))
+    if args.sweep is not None:
+        from .sweep_report import write as write_sweep
+
+        sections.append(write_sweep(args.sweep, args.output_dir / "sweep", prefix="sweep/"))
     if args.experiment == "all":
         from .report import write_report
 

@@ -67,6 +67,15 @@ def closed_loop(
     position_noise: float | None = None,
     seed: int = 0,
     params=None,
+    max_acceleration: float | None = None,
+    max_velocity: float | None = None,
+    period: float | None = None,
+    encoder_counts: float | None = None,
+    observer_epsilon: float | None = None,
+    nominal_scale: float | None = None,
+    kp: float | None = None,
+    kd: float | None = None,
+    feedback_gain: float | None = None,
 ) -> ClosedLoopResult:
     """Run one closed loop.
 
@@ -80,12 +89,31 @@ def closed_loop(
         peaking studies; default zero.
     position_noise: standard deviation (rad) of seeded Gaussian noise on the encoder readings,
         on top of quantization (``seed`` seeds it); default none.
-    params: PAR2 parameters as for :func:`fastarm.par2.parameters`.
+    params: PAR2 parameters as for :func:`fastarm.par2.parameters` (a payload is extra
+        platform mass: ``{"M_p": base + payload}``).
+    max_acceleration, max_velocity, period: the cycle's Cartesian acceleration (m/s², default
+        Table I's 20 G = 196.2), speed (m/s, default 8) and period (s, default 0.4); a cycle
+        whose move does not fit in half the period raises :class:`fastarm.InputError`.
+    encoder_counts: encoder counts per motor revolution (default 2¹⁷); must be > 0.
+    observer_epsilon: the high-gain observer's ε (s, default Table II's 0.002).
+    nominal_scale: parameter error: the controller's and observer's nominal model is built
+        from the plant's parameters with M1, M2, M_p and J_rotor multiplied by this factor
+        (default 1, the exact model).
+    kp, kd: PD gains (default Table II's); feedback_gain: the dual-mode controller's
+        feedback gain (default the project's). Each applies only to its own controller.
+
+    ``metrics`` also holds ``rms_error_deg``: the RMS of q_d − q over both joints and the run.
     """
+    optional = {
+        "max_acceleration": max_acceleration, "max_velocity": max_velocity, "period": period,
+        "encoder_counts": encoder_counts, "observer_epsilon": observer_epsilon, "nominal_scale": nominal_scale,
+        "kp": kp, "kd": kd, "feedback_gain": feedback_gain,
+    }
     out = _core.par2_closed_loop(
         controller, velocity, int(cycles), adaptation_gain, parameter_bound,
         None if observer_initial_error is None else [float(v) for v in observer_initial_error],
         position_noise, int(seed), par2.parameters(params),
+        **{name: None if value is None else float(value) for name, value in optional.items()},
     )
     metrics = out.pop("metrics")
     arrivals = list(out.pop("arrival_times"))

@@ -27,7 +27,8 @@ code { background: #f3f3f3; padding: 0 0.2rem; }
 def write_report(output_dir: Path, sections: list[str], title: str = "fastarm: reproduction of both papers") -> None:
     """Write ``report.md`` (figures as relative links) and ``report.html`` (figures inlined)
     into ``output_dir``, whose PNG files the sections reference by file name."""
-    text = f"# {title}\n\n" + "\n\n".join(section.replace("\n# ", "\n## ") for section in sections)
+    # Each section's headings move one level down under the report's title.
+    text = f"# {title}\n\n" + "\n\n".join(re.sub(r"^(#+) ", r"#\1 ", section, flags=re.M) for section in sections)
     with atomic_output(output_dir / "report.md") as stream:
         stream.write(text)
     body = markdown.markdown(text, extensions=["tables"])

@@ -6,7 +6,8 @@ use fastarm_core::control::pd::ProportionalDerivativeConfig;
 use fastarm_core::metrics::{TorqueSpeedEnvelope, TrackingMetrics, tracking_metrics};
 use fastarm_core::models::par2::{Par2Parameters, Par2Plant, Par2Simplified};
 use fastarm_core::sim::calibration::{
-    CalibrationSettings, STUDY_BOUNDS, STUDY_GAINS, adaptation_study, calibrate, select_adaptation_default,
+    CalibrationSettings, STUDY_BOUNDS, STUDY_GAINS, adaptation_study, calibrate, scaled_parameters,
+    select_adaptation_default,
 };
 use fastarm_core::sim::closed_loop::{
     ClosedLoopRun, ClosedLoopSettings, ControllerSettings, PositionNoise, VelocitySource, run_closed_loop,
@@ -64,13 +65,107 @@ fn velocity_source(name: &str) -> Result<VelocitySource, Error> {
     }
 }
 
+/// What a closed-loop run may change besides the controller and the velocity source: the
+/// cycle's limits, the encoders, the observer, the nominal model and the gains. `None` keeps
+/// the default (Table I, 2¹⁷ counts, Table II's ε and gains, the plant's own parameters).
+#[derive(Debug, Clone, Copy, Default)]
+struct Variation {
+    max_acceleration: Option<f64>,
+    max_velocity: Option<f64>,
+    period: Option<f64>,
+    encoder_counts: Option<f64>,
+    observer_epsilon: Option<f64>,
+    nominal_scale: Option<f64>,
+    kp: Option<f64>,
+    kd: Option<f64>,
+    feedback_gain: Option<f64>,
+}
+
+fn require_positive(name: &str, value: Option<f64>) -> Result<(), Error> {
+    match value {
+        Some(v) if !(v.is_finite() && v > 0.0) => Err(Error::Input(format!("{name} = {v}: must be a positive number"))),
+        _ => Ok(()),
+    }
+}
+
+impl Variation {
+    fn validate(&self) -> Result<(), Error> {
+        require_positive("max_acceleration", self.max_acceleration)?;
+        require_positive("max_velocity", self.max_velocity)?;
+        require_positive("period", self.period)?;
+        require_positive("encoder_counts", self.encoder_counts)?;
+        require_positive("observer_epsilon", self.observer_epsilon)?;
+        require_positive("nominal_scale", self.nominal_scale)?;
+        require_positive("kp", self.kp)?;
+        require_positive("kd", self.kd)?;
+        require_positive("feedback_gain", self.feedback_gain)
+    }
+
+    /// The plant of `parameters`, the nominal model (of the parameters with masses and rotor
+    /// inertia scaled by `nominal_scale`) and the cycle with the given limits.
+    fn setup(&self, parameters: Par2Parameters, cycles: usize) -> Result<Setup, Error> {
+        self.validate()?;
+        let plant = Par2Plant::new(parameters)?;
+        let nominal_parameters = match self.nominal_scale {
+            Some(k) => scaled_parameters(&parameters, k, parameters.dry_friction)?,
+            None => parameters,
+        };
+        let nominal = Par2Simplified::new(&nominal_parameters)?;
+        let base = CycleSettings::default();
+        let cycle = PickAndPlaceCycle::new(
+            CycleSettings {
+                cycles,
+                max_acceleration: self.max_acceleration.unwrap_or(base.max_acceleration),
+                max_velocity: self.max_velocity.unwrap_or(base.max_velocity),
+                period: self.period.unwrap_or(base.period),
+                ..base
+            },
+            plant.geometry(),
+        )?;
+        Ok(Setup { plant, nominal, cycle })
+    }
+
+    fn controller(&self, name: &str, gain: Option<f64>, bound: Option<f64>) -> Result<ControllerSettings, Error> {
+        Ok(match controller(name, gain, bound)? {
+            ControllerSettings::ProportionalDerivative(c) => {
+                ControllerSettings::ProportionalDerivative(ProportionalDerivativeConfig {
+                    proportional_gain: self.kp.unwrap_or(c.proportional_gain),
+                    derivative_gain: self.kd.unwrap_or(c.derivative_gain),
+                })
+            }
+            ControllerSettings::DualMode(c) => ControllerSettings::DualMode(DualModeConfig {
+                feedback_gain: self.feedback_gain.unwrap_or(c.feedback_gain),
+                ..c
+            }),
+            other => other,
+        })
+    }
+}
+
+/// RMS of q_d − q over both joints and every recorded sample (degrees).
+fn rms_error_deg(run: &ClosedLoopRun) -> f64 {
+    let (sum, count) = run
+        .reference_position
+        .iter()
+        .zip(&run.position)
+        .flat_map(|(r, q)| [r[0] - q[0], r[1] - q[1]])
+        .fold((0.0, 0usize), |(s, n), e| (s + e * e, n + 1));
+    if count == 0 { 0.0 } else { (sum / count as f64).sqrt().to_degrees() }
+}
+
 /// One closed-loop run of `controller` (`pd`, `dm`, `dm_table2`; `adaptation_gain` and
 /// `parameter_bound` override the dual-mode γ and M_θ) with the velocity from `velocity`
-/// (`model-based`, `linear`, `exact`). Returns the time series and the Table III metrics.
+/// (`model-based`, `linear`, `exact`). Returns the time series and the Table III metrics
+/// (plus `rms_error_deg`). The keyword-only settings change the cycle's limits
+/// (`max_acceleration` m/s², `max_velocity` m/s, `period` s), the encoders' counts per motor
+/// revolution, the observer's ε, the nominal model's mass scale (`nominal_scale`: parameter
+/// error) and the gains (PD `kp`, `kd`; dual-mode `feedback_gain`); `None` keeps the default.
 #[pyfunction]
 #[pyo3(signature = (
     controller, velocity="model-based", cycles=3, adaptation_gain=None, parameter_bound=None,
-    observer_initial_error=None, position_noise=None, seed=0, parameters=None
+    observer_initial_error=None, position_noise=None, seed=0, parameters=None, *,
+    max_acceleration=None, max_velocity=None, period=None, encoder_counts=None, observer_epsilon=None,
+    nominal_scale=None, kp=None, kd=None, feedback_gain=None
 ))]
 #[allow(clippy::too_many_arguments)]
 fn par2_closed_loop<'py>(
@@ -84,15 +179,38 @@ fn par2_closed_loop<'py>(
     position_noise: Option<f64>,
     seed: u64,
     parameters: Option<&Bound<'py, PyDict>>,
+    max_acceleration: Option<f64>,
+    max_velocity: Option<f64>,
+    period: Option<f64>,
+    encoder_counts: Option<f64>,
+    observer_epsilon: Option<f64>,
+    nominal_scale: Option<f64>,
+    kp: Option<f64>,
+    kd: Option<f64>,
+    feedback_gain: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let variation = Variation {
+        max_acceleration,
+        max_velocity,
+        period,
+        encoder_counts,
+        observer_epsilon,
+        nominal_scale,
+        kp,
+        kd,
+        feedback_gain,
+    };
     let p: Par2Parameters = crate::convert::parameters(py, None, parameters)?;
-    let s = setup(p, cycles).py(py)?;
-    let control = self::controller(controller, adaptation_gain, parameter_bound).py(py)?;
+    let s = variation.setup(p, cycles).py(py)?;
+    let control = variation.controller(controller, adaptation_gain, parameter_bound).py(py)?;
+    let defaults = ClosedLoopSettings::default();
     let settings = ClosedLoopSettings {
         velocity_source: velocity_source(velocity).py(py)?,
         observer_initial_error: observer_initial_error.unwrap_or([0.0; 4]),
         position_noise: position_noise.map(|standard_deviation| PositionNoise { standard_deviation, seed }),
-        ..ClosedLoopSettings::default()
+        encoder_counts_per_revolution: encoder_counts.or(defaults.encoder_counts_per_revolution),
+        observer_epsilon: observer_epsilon.unwrap_or(defaults.observer_epsilon),
+        ..defaults
     };
     let (run, metrics) = py
         .detach(|| {
@@ -102,7 +220,9 @@ fn par2_closed_loop<'py>(
         })
         .py(py)?;
     let out = series(py, &run)?;
-    out.set_item("metrics", metrics_dict(py, &metrics)?)?;
+    let metrics = metrics_dict(py, &metrics)?;
+    metrics.set_item("rms_error_deg", rms_error_deg(&run))?;
+    out.set_item("metrics", metrics)?;
     out.set_item("arrival_times", s.cycle.arrival_times())?;
     Ok(out)
 }
