@@ -14,11 +14,11 @@ STEPS = 20
 
 
 def _installed(*packages):
-    try:
-        for package in packages:
+    for package in packages:
+        try:
             metadata.version(package)
-    except metadata.PackageNotFoundError as missing:
-        return f"{missing} is not installed (the bench extra: pip install '.[bench]')"
+        except metadata.PackageNotFoundError:
+            return f"{package} is not installed (the bench extra: pip install '.[bench]')"
     return None
 
 
