@@ -18,7 +18,7 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::error::Error;
-use crate::estimate::measurement::{GateMemory, InnovationGate, MeasurementMask, UpdateReport, correction};
+use crate::estimate::measurement::{GateMemory, MeasurementMask, UpdateReport, correction};
 use crate::estimate::repair::{Repair, RepairPolicy, factorise};
 use crate::estimate::settings::{FilterSettings, ValidatedSettings};
 use crate::estimate::sigma_points::{CentredPoints, Moments, SigmaWeights, UnscentedScaling, draw, transform};
@@ -56,10 +56,11 @@ where
     Ok(Moments { mean, covariance, repair })
 }
 
-/// The measurement update shared by both forms `[E (4.8)]`, from the state points `states`
-/// and measurement points `measurements` of one sigma set. `added_noise` is R (additive form,
-/// missing rows and columns made identity) or the identity on missing rows only (augmented
-/// form, whose points already carry R).
+/// The measurement update shared by both forms: the innovation gate, then `[E (4.8)]`, from
+/// the state points `states` and measurement points `measurements` of one sigma set.
+/// `additive_noise` is R for the additive form; the augmented form's points already carry R
+/// (`None`). Counts into `diagnostics` and `gate_memory`, which the caller commits with the
+/// returned posterior; `None` for the posterior when no component is left to update with.
 #[allow(clippy::too_many_arguments)]
 fn unscented_update<const NX: usize, const NZ: usize, const S: usize>(
     state: &SVector<f64, NX>,
@@ -67,63 +68,59 @@ fn unscented_update<const NX: usize, const NZ: usize, const S: usize>(
     states: &SMatrix<f64, NX, S>,
     measurements: &SMatrix<f64, NZ, S>,
     measurement: &SVector<f64, NZ>,
-    mask: &MeasurementMask<NZ>,
-    added_noise: &SMatrix<f64, NZ, NZ>,
+    mut mask: MeasurementMask<NZ>,
+    additive_noise: Option<&SMatrix<f64, NZ, NZ>>,
     weights: &SigmaWeights,
-    repair: &RepairPolicy,
-) -> Result<UnscentedCorrection<NX, NZ>, Error> {
+    settings: &FilterSettings<NX, NZ>,
+    gate_memory: &mut GateMemory<NZ>,
+    diagnostics: &mut Diagnostics,
+) -> Result<(Option<Posterior<NX>>, UpdateReport<NZ>), Error> {
     let state_points = CentredPoints::new(states, weights);
     let mut measurement_points = CentredPoints::new(measurements, weights);
     // [E (4.7)]: ẑ⁻ = Σ W^m Z_i.
     let mut innovation = measurement - measurement_points.mean();
+    let rejected = match &settings.innovation_gate {
+        Some(gate) => {
+            let noise_variances = additive_noise.map_or_else(SVector::zeros, |r| r.diagonal());
+            let variances = measurement_points.covariance(weights).diagonal() + noise_variances;
+            diagnostics.record_gate(mask.gate(&innovation, &variances, gate, gate_memory))
+        }
+        None => 0,
+    };
+    if mask.rows == 0 {
+        diagnostics.skipped_updates += 1;
+        return Ok((None, UpdateReport::skipped(rejected)));
+    }
+    let added_noise = match additive_noise {
+        Some(r) => mask.masked_noise(r),
+        None => mask.missing_identity(),
+    };
     mask.zero_missing(&mut innovation);
     mask.zero_missing_rows(&mut measurement_points.deviations);
     mask.zero_missing(&mut measurement_points.offset);
     // [E (4.8)]
     let innovation_covariance = symmetrise(&(measurement_points.covariance(weights) + added_noise));
     let cross = state_points.cross_covariance(&measurement_points, weights);
-    let gain = correction(&cross, &innovation_covariance, &innovation, repair)?;
+    let gain = correction(&cross, &innovation_covariance, &innovation, &settings.repair)?;
     let k = gain.gain;
     // [E (4.8)]
     let new_state = state + k * innovation;
     let new_covariance = symmetrise(&(covariance - k * gain.innovation_covariance * k.transpose()));
     check_finite_result("UKF update", &new_state, &new_covariance)?;
+    diagnostics.innovation_covariance.record(gain.repair);
+    diagnostics.updates += 1;
     let report = UpdateReport {
         innovation: mask.report_vector(&innovation),
         innovation_covariance: mask.report_matrix(&gain.innovation_covariance),
         normalised_innovation_squared: gain.normalised_innovation_squared,
         rows_used: mask.rows,
-        rejected: 0,
+        rejected,
     };
-    Ok(UnscentedCorrection { state: new_state, covariance: new_covariance, report, repair: gain.repair })
+    Ok((Some((new_state, new_covariance)), report))
 }
 
-/// The innovation gate on sigma points: the predicted variance of each component is that of
-/// the measurement points plus `noise_variances` (R's diagonal for the additive form, zero for
-/// the augmented form whose points carry R). Returns the number of components rejected.
-fn gate<const NZ: usize, const S: usize>(
-    mask: &mut MeasurementMask<NZ>,
-    measurements: &SMatrix<f64, NZ, S>,
-    measurement: &SVector<f64, NZ>,
-    noise_variances: &SVector<f64, NZ>,
-    weights: &SigmaWeights,
-    gate: Option<&InnovationGate>,
-    memory: &mut GateMemory<NZ>,
-    diagnostics: &mut Diagnostics,
-) -> usize {
-    let Some(gate) = gate else { return 0 };
-    let points = CentredPoints::new(measurements, weights);
-    let variances = points.covariance(weights).diagonal() + noise_variances;
-    diagnostics.record_gate(mask.gate(&(measurement - points.mean()), &variances, gate, memory))
-}
-
-/// The result of [`unscented_update`], not yet committed.
-struct UnscentedCorrection<const NX: usize, const NZ: usize> {
-    state: SVector<f64, NX>,
-    covariance: SMatrix<f64, NX, NX>,
-    report: UpdateReport<NZ>,
-    repair: Option<Repair>,
-}
+/// A posterior mean and covariance, not yet committed.
+type Posterior<const NX: usize> = (SVector<f64, NX>, SMatrix<f64, NX, NX>);
 
 /// Additive-noise unscented Kalman filter of `NX` states and `NZ` measurements with
 /// `S = 2 NX + 1` sigma points.
@@ -237,56 +234,39 @@ impl<const NX: usize, const NU: usize, const NZ: usize, const S: usize> Filter<N
         model: &M,
         measurement: &SVector<f64, NZ>,
     ) -> Result<UpdateReport<NZ>, Error> {
-        let mut mask = MeasurementMask::of(measurement)?;
+        let mask = MeasurementMask::of(measurement)?;
         if mask.rows == 0 {
             self.diagnostics.skipped_updates += 1;
             return Ok(UpdateReport::skipped(0));
         }
         let mut diagnostics = self.diagnostics;
+        let mut gate_memory = self.gate_memory;
         let settings = &self.settings.settings;
         let (points, repair) =
             state_sigma_points::<NX, S>(&self.state, &self.covariance, &self.weights, &settings.repair)?;
         diagnostics.state_covariance.record(repair);
         // [E (4.7)]
         let measurements = transform(&points, |x| model.measure(x));
-        let noise_variances = settings.measurement_noise.diagonal();
-        let mut gate_memory = self.gate_memory;
-        let rejected = gate(
-            &mut mask,
-            &measurements,
-            measurement,
-            &noise_variances,
-            &self.weights,
-            settings.innovation_gate.as_ref(),
-            &mut gate_memory,
-            &mut diagnostics,
-        );
-        if mask.rows == 0 {
-            diagnostics.skipped_updates += 1;
-            self.diagnostics = diagnostics;
-            self.gate_memory = gate_memory;
-            return Ok(UpdateReport::skipped(rejected));
-        }
-        let repair_policy = settings.repair;
-        let noise = mask.masked_noise(&settings.measurement_noise);
-        let UnscentedCorrection { state, covariance, report, repair } = unscented_update(
+        let (posterior, report) = unscented_update(
             &self.state,
             &self.covariance,
             &points,
             &measurements,
             measurement,
-            &mask,
-            &noise,
+            mask,
+            Some(&settings.measurement_noise),
             &self.weights,
-            &repair_policy,
+            settings,
+            &mut gate_memory,
+            &mut diagnostics,
         )?;
-        diagnostics.innovation_covariance.record(repair);
-        diagnostics.updates += 1;
-        self.state = state;
-        self.covariance = covariance;
+        if let Some((state, covariance)) = posterior {
+            self.state = state;
+            self.covariance = covariance;
+        }
         self.diagnostics = diagnostics;
         self.gate_memory = gate_memory;
-        Ok(UpdateReport { rejected, ..report })
+        Ok(report)
     }
 
     /// Output moments through sigma points of the current estimate.
@@ -475,13 +455,14 @@ impl<const NX: usize, const NU: usize, const NZ: usize, const L: usize, const S:
         model: &M,
         measurement: &SVector<f64, NZ>,
     ) -> Result<UpdateReport<NZ>, Error> {
-        let mut mask = MeasurementMask::of(measurement)?;
+        let mask = MeasurementMask::of(measurement)?;
         if mask.rows == 0 {
             self.diagnostics.skipped_updates += 1;
             self.prior = None;
             return Ok(UpdateReport::skipped(0));
         }
         let mut diagnostics = self.diagnostics;
+        let mut gate_memory = self.gate_memory;
         let prior = match self.prior {
             Some(prior) => prior,
             None => {
@@ -495,43 +476,27 @@ impl<const NX: usize, const NU: usize, const NZ: usize, const L: usize, const S:
         };
         // [E (4.7)]
         let measurements = transform(&prior.states, |x| model.measure(x)) + prior.measurement_noise;
-        let mut gate_memory = self.gate_memory;
-        let rejected = gate(
-            &mut mask,
-            &measurements,
-            measurement,
-            &SVector::zeros(),
-            &self.weights,
-            self.settings.settings.innovation_gate.as_ref(),
-            &mut gate_memory,
-            &mut diagnostics,
-        );
-        if mask.rows == 0 {
-            diagnostics.skipped_updates += 1;
-            self.diagnostics = diagnostics;
-            self.gate_memory = gate_memory;
-            self.prior = None;
-            return Ok(UpdateReport::skipped(rejected));
-        }
-        let UnscentedCorrection { state, covariance, report, repair } = unscented_update(
+        let (posterior, report) = unscented_update(
             &self.state,
             &self.covariance,
             &prior.states,
             &measurements,
             measurement,
-            &mask,
-            &mask.missing_identity(),
+            mask,
+            None,
             &self.weights,
-            &self.settings.settings.repair,
+            &self.settings.settings,
+            &mut gate_memory,
+            &mut diagnostics,
         )?;
-        diagnostics.innovation_covariance.record(repair);
-        diagnostics.updates += 1;
+        if let Some((state, covariance)) = posterior {
+            self.state = state;
+            self.covariance = covariance;
+        }
         self.prior = None;
-        self.state = state;
-        self.covariance = covariance;
         self.diagnostics = diagnostics;
         self.gate_memory = gate_memory;
-        Ok(UpdateReport { rejected, ..report })
+        Ok(report)
     }
 
     /// Output moments through the state parts of the augmented sigma points of the current
