@@ -7,15 +7,14 @@ builds arrays and returns them in a :class:`FiveBarSimulation`.
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
 from . import _core
-from .errors import DataError, InputError
+from .errors import InputError
+from .parameter_sources import ParameterSource, resolve_parameters
 
 __all__ = [
     "PAPER",
@@ -45,7 +44,6 @@ QUANTITIES = (
 )
 TRUTH_COLUMNS = tuple(f"true_{name}" for name in QUANTITIES)
 
-ParameterSource = str | os.PathLike | Mapping[str, float] | None
 
 
 def parameters(source: ParameterSource = None, **overrides: float) -> dict[str, float]:
@@ -61,18 +59,7 @@ def parameters(source: ParameterSource = None, **overrides: float) -> dict[str, 
 
     Raises :class:`fastarm.ParameterError` naming an unknown, malformed or invalid parameter.
     """
-    toml_text = None
-    merged: dict[str, float] = {}
-    if isinstance(source, Mapping):
-        merged.update(source)
-    elif source is not None:
-        path = Path(source)
-        try:
-            toml_text = path.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as error:
-            raise DataError(f"{path}: cannot read parameter file ({error})") from None
-    merged.update(overrides)
-    return _core.fivebar_parameters(toml_text, merged)
+    return resolve_parameters(_core.fivebar_parameters, source, overrides)
 
 
 def parameter_table() -> list[tuple[str, str, str, float]]:

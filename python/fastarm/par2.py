@@ -8,12 +8,12 @@ The numerics live in the Rust core (``crates/fastarm-core/src/models/par2`` and
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
 from . import _core
-from .errors import DataError, InputError
+from .errors import InputError
+from .parameter_sources import ParameterSource, resolve_parameters
 
 __all__ = ["TABLE_I", "TRAJECTORY_COLUMNS", "Par2Trajectory", "parameters", "parameter_table", "pose", "trajectory"]
 
@@ -26,20 +26,10 @@ TRAJECTORY_COLUMNS = ("t", "x", "z", "dx", "dz", "ddx", "ddz", "q1", "q2", "dq1"
 acceleration (m/s²), joint angles (rad), joint velocities (rad/s), joint accelerations (rad/s²)."""
 
 
-def parameters(source=None, **overrides: float) -> dict[str, float]:
+def parameters(source: ParameterSource = None, **overrides: float) -> dict[str, float]:
     """The full, validated PAR2 parameter set: defaults (spec, calibrated), then a TOML file or
     a mapping, then keyword overrides. Raises :class:`fastarm.ParameterError` naming a bad one."""
-    toml_text = None
-    merged: dict[str, float] = {}
-    if isinstance(source, dict):
-        merged.update(source)
-    elif source is not None:
-        try:
-            toml_text = Path(source).read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as error:
-            raise DataError(f"{source}: cannot read parameter file ({error})") from None
-    merged.update(overrides)
-    return _core.par2_parameters(toml_text, merged)
+    return resolve_parameters(_core.par2_parameters, source, overrides)
 
 
 def parameter_table() -> list[tuple[str, str, str, float]]:

@@ -99,6 +99,10 @@ impl<const NX: usize, const NU: usize, const NZ: usize> Filter<NX, NU, NZ> for E
         measurement: &SVector<f64, NZ>,
     ) -> Result<UpdateReport<NZ>, Error> {
         let mut mask = MeasurementMask::of(measurement)?;
+        if mask.rows == 0 {
+            self.diagnostics.skipped_updates += 1;
+            return Ok(UpdateReport::skipped(0));
+        }
         // [E (3.4)]
         let (predicted, mut sensitivity) = measurement_jacobian::<M, NX, NU, NZ>(model, &self.state);
         let mut innovation = measurement - predicted;
