@@ -29,7 +29,7 @@ demo: setup
 test: setup test-rust test-c fuzz-smoke test-python
 
 test-rust:
-	cargo test --release --workspace --exclude fastarm-py
+	cargo test --profile test-release --workspace --exclude fastarm-py
 
 test-python: setup c-example
 	$(BIN)/pytest
@@ -59,7 +59,7 @@ rt-check: capi
 	target/c/rt_check $(RT_SECONDS)
 
 header:
-	FASTARM_WRITE_HEADER=1 cargo test --release -p fastarm-capi --test header
+	FASTARM_WRITE_HEADER=1 cargo test --profile test-release -p fastarm-capi --test header
 
 clean:
 	rm -rf $(VENV) target results

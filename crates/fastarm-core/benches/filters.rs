@@ -22,7 +22,7 @@ use fastarm_core::estimate::fivebar::{
     PaperAugmentedUnscentedKalmanFilter, PaperExtendedKalmanFilter, PaperUnscentedKalmanFilter, paper_settings,
 };
 use fastarm_core::estimate::{Filter, FilterRun, UnscentedScaling, run_filter};
-use fastarm_core::integrate::{ReferenceIntegrator, discrete_jacobian, discrete_step};
+use fastarm_core::integrate::{ReferenceIntegrator, discrete_step};
 use fastarm_core::models::fivebar::{FiveBarConsistent, FiveBarPaper};
 use fastarm_core::scenarios::fivebar_paper as paper;
 use fastarm_core::sim::sensors::GaussianNoise;
@@ -187,7 +187,7 @@ fn ekf_jacobian(c: &mut Bench) {
     let x12 = SVector::from(paper::INITIAL_STATE);
     let model = FiveBarPaper::default();
     c.bench_function("ekf_jacobian/paper", |b| {
-        b.iter(|| discrete_jacobian::<_, 12, 2, 4>(&model, black_box(&x12), &u, paper::SAMPLE_PERIOD))
+        b.iter(|| model.transition_jacobian(black_box(&x12), &u, paper::SAMPLE_PERIOD))
     });
 }
 

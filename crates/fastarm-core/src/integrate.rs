@@ -15,12 +15,21 @@ pub fn rk4_step<T: Real, const N: usize>(
     x: &SVector<T, N>,
     h: f64,
 ) -> SVector<T, N> {
+    x + rk4_increment(f, x, h)
+}
+
+/// The increment `δ = h (k₁ + 2 k₂ + 2 k₃ + k₄) / 6` of one RK4 step, so that the step is `x + δ`.
+pub fn rk4_increment<T: Real, const N: usize>(
+    f: impl Fn(&SVector<T, N>) -> SVector<T, N>,
+    x: &SVector<T, N>,
+    h: f64,
+) -> SVector<T, N> {
     let (half, sixth) = (T::from(0.5 * h), T::from(h / 6.0));
     let k1 = f(x);
     let k2 = f(&(x + k1 * half));
     let k3 = f(&(x + k2 * half));
     let k4 = f(&(x + k3 * T::from(h)));
-    x + (k1 + (k2 + k3) * T::from(2.0) + k4) * sixth
+    (k1 + (k2 + k3) * T::from(2.0) + k4) * sixth
 }
 
 /// The discrete-time model `x_k = F(x_{k-1}, u)`: one RK4 step of the model over `dt`, the
@@ -35,11 +44,29 @@ where
     M: Model<NX, NU, NZ>,
     T: Real,
 {
-    rk4_step(|x| model.dynamics(x, u), x, dt)
+    x + discrete_increment(model, x, u, dt)
 }
 
-/// The discrete map `F(x, u)` and its exact Jacobian `A = dF/dx` in one forward-mode pass.
-pub fn discrete_jacobian<M, const NX: usize, const NU: usize, const NZ: usize>(
+/// The increment `F(x, u) − x` of the discrete map. It depends on the leading
+/// [`Model::DRIVING_STATES`] states of `x` only, since every RK4 stage reads only those.
+pub fn discrete_increment<M, T, const NX: usize, const NU: usize, const NZ: usize>(
+    model: &M,
+    x: &SVector<T, NX>,
+    u: &SVector<f64, NU>,
+    dt: f64,
+) -> SVector<T, NX>
+where
+    M: Model<NX, NU, NZ>,
+    T: Real,
+{
+    rk4_increment(|x| model.dynamics(x, u), x, dt)
+}
+
+/// The discrete map `F(x, u)` and its exact Jacobian `A = dF/dx` in one forward-mode pass over
+/// the `D` leading states, at least the [`Model::DRIVING_STATES`] that the dynamics read
+/// (checked): the other columns of `A` are unit columns, since `F(x) − x` does not depend on
+/// those states. Any such `D` gives the same Jacobian; the smallest does the least work.
+pub fn discrete_jacobian<M, const D: usize, const NX: usize, const NU: usize, const NZ: usize>(
     model: &M,
     x: &SVector<f64, NX>,
     u: &SVector<f64, NU>,
@@ -48,7 +75,22 @@ pub fn discrete_jacobian<M, const NX: usize, const NU: usize, const NZ: usize>(
 where
     M: Model<NX, NU, NZ>,
 {
-    jacobian(|x: SVector<DualSVec64<NX>, NX>| discrete_step(model, &x, u, dt), x)
+    const { assert!(D <= NX, "the dynamics cannot read more states than there are") };
+    assert!(D >= M::DRIVING_STATES, "differentiate over all the states the dynamics read");
+    let seeded: SVector<DualSVec64<D>, NX> = SVector::from_fn(|i, _| {
+        let dual = DualSVec64::from_re(x[i]);
+        if i < D { dual.derivative(i) } else { dual }
+    });
+    let image = discrete_step(model, &seeded, u, dt);
+    let mut transition = SMatrix::<f64, NX, NX>::identity();
+    for (i, entry) in image.iter().enumerate() {
+        if let Some(row) = entry.eps.0 {
+            transition.fixed_view_mut::<1, D>(i, 0).copy_from(&row.transpose());
+        } else {
+            transition.fixed_view_mut::<1, D>(i, 0).fill(0.0);
+        }
+    }
+    (image.map(|entry| entry.re), transition)
 }
 
 /// The measurement `h(x)` and its exact Jacobian `H = dh/dx`.

@@ -3,8 +3,9 @@
 //! Dimensions are const generics: `NX` states, `NU` inputs, `NZ` measurements. A model owns
 //! its (validated) parameters; algorithms take the model by reference per call and never own it.
 
-use nalgebra::SVector;
+use nalgebra::{SMatrix, SVector};
 
+use crate::integrate;
 use crate::scalar::Real;
 
 /// Name, unit and meaning of one entry of a state, input, measurement or output vector.
@@ -31,12 +32,33 @@ pub trait Model<const NX: usize, const NU: usize, const NZ: usize>: Sync {
     const INPUTS: [Quantity; NU];
     /// The measurement vector's entries.
     const MEASUREMENTS: [Quantity; NZ];
+    /// How many leading states the dynamics read: `f(x, u)` depends on `x[..DRIVING_STATES]`
+    /// only, and the other states are integrators that never feed back. Estimators use it to
+    /// skip work: the EKF differentiates over these states only
+    /// ([`Model::transition_jacobian`]), and the UKF integrates a sigma point only if it differs
+    /// from the centre point in these states. `NX` unless a model says otherwise.
+    const DRIVING_STATES: usize = NX;
 
     /// Continuous dynamics `f(x, u)`: the time derivative of the state.
     fn dynamics<T: Real>(&self, x: &SVector<T, NX>, u: &SVector<f64, NU>) -> SVector<T, NX>;
 
     /// Noise-free measurement `h(x)`.
     fn measure<T: Real>(&self, x: &SVector<T, NX>) -> SVector<T, NZ>;
+
+    /// The discrete map `F(x, u)` (one RK4 step over `dt`) and its exact Jacobian `dF/dx`, by
+    /// [`integrate::discrete_jacobian`] over all `NX` states. A model with
+    /// `DRIVING_STATES < NX` overrides it to differentiate over those only.
+    fn transition_jacobian(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+        dt: f64,
+    ) -> (SVector<f64, NX>, SMatrix<f64, NX, NX>)
+    where
+        Self: Sized,
+    {
+        integrate::discrete_jacobian::<Self, NX, NX, NU, NZ>(self, x, u, dt)
+    }
 }
 
 /// Physical quantities reported for a state: the estimates users want, whether or not they are

@@ -199,3 +199,23 @@ fn output_moments_of_the_consistent_model_carry_acceleration_uncertainty() {
     let relative = (a.covariance - b.covariance).abs().max() / a.covariance.abs().max();
     assert!(relative < 1e-2, "EKF and UKF output covariances differ by {relative:e}");
 }
+
+/// `output_mean` is `output_moments`' mean, bit for bit, after a run of `filter`.
+fn assert_output_mean_is_the_moments_mean<F: Filter<8, 2, 4>>(mut filter: F) {
+    let model = FiveBarConsistent::default();
+    let s = scenario(1);
+    let _: FilterRun<8, 4, 12> = run_filter(&mut filter, &model, &s.times, &s.measurements, &s.inputs).unwrap();
+    let u = SVector::from(paper::INPUT);
+    let mean = filter.output_mean::<FiveBarConsistent, 12>(&model, &u).unwrap();
+    assert_eq!(mean, filter.output_moments::<FiveBarConsistent, 12>(&model, &u).unwrap().mean);
+}
+
+#[test]
+fn output_mean_is_the_mean_of_the_output_moments() {
+    let settings = consistent_settings();
+    assert_output_mean_is_the_moments_mean(ConsistentExtendedKalmanFilter::new(settings).unwrap());
+    assert_output_mean_is_the_moments_mean(ConsistentUnscentedKalmanFilter::new(settings, UnscentedScaling::PAPER).unwrap());
+    assert_output_mean_is_the_moments_mean(
+        ConsistentAugmentedUnscentedKalmanFilter::new(settings, UnscentedScaling::PAPER).unwrap(),
+    );
+}

@@ -141,13 +141,26 @@ fn central_jacobian<const N: usize>(f: impl Fn(&SVector<f64, N>) -> SVector<f64,
 
 proptest! {
     #[test]
+    fn paper_dynamics_read_only_the_driving_states(
+        x in proptest::array::uniform12(-3.0f64..3.0), rest in proptest::array::uniform4(-100.0f64..100.0)
+    ) {
+        let model = FiveBarPaper::default();
+        let x = SVector::from(x);
+        let mut moved = x;
+        moved.fixed_rows_mut::<4>(<FiveBarPaper as Model<12, 2, 4>>::DRIVING_STATES).copy_from_slice(&rest);
+        prop_assert_eq!(model.dynamics(&x, &paper_u()), model.dynamics(&moved, &paper_u()));
+    }
+
+    #[test]
     fn ad_jacobian_of_the_rk4_map_matches_central_differences(
         x in proptest::array::uniform12(-3.0f64..3.0), dt in 0.001f64..0.03
     ) {
         let model = FiveBarPaper::default();
         let x = SVector::from(x);
-        let (value, jac) = discrete_jacobian(&model, &x, &paper_u(), dt);
+        let (value, jac) = model.transition_jacobian(&x, &paper_u(), dt);
         prop_assert!((value - discrete_step(&model, &x, &paper_u(), dt)).norm() == 0.0);
+        // Over the 8 driving states, or over all 12: the same numbers.
+        prop_assert_eq!((value, jac), discrete_jacobian::<_, 12, 12, 2, 4>(&model, &x, &paper_u(), dt));
         let numeric = central_jacobian(|x| discrete_step(&model, x, &paper_u(), dt), &x);
         let err = (jac - numeric).abs().max();
         prop_assert!(err < 1e-6 * (1.0 + jac.abs().max()), "max error {err:e}");

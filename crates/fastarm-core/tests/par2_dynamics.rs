@@ -1,6 +1,6 @@
 //! Acceptance tests of the PAR2 plant (issue 4, item 2).
 
-use fastarm_core::integrate::{ReferenceIntegrator, discrete_jacobian, discrete_step};
+use fastarm_core::integrate::{ReferenceIntegrator, discrete_step};
 use fastarm_core::models::par2::{HEAVIER_PLATFORM_FACTOR, Par2Parameters, Par2Plant};
 use fastarm_core::parameters::{ParameterSet, with_overrides};
 use fastarm_core::{Error, Model, Outputs};
@@ -164,7 +164,7 @@ proptest! {
         let plant = Par2Plant::default();
         let state = state_at(&plant, x, z, dq);
         let torque = SVector::from([0.3, -0.2]);
-        let (_, jacobian) = discrete_jacobian(&plant, &state, &torque, 5e-4);
+        let (_, jacobian) = plant.transition_jacobian(&state, &torque, 5e-4);
         let numerical = SMatrix::<f64, 4, 4>::from_fn(|row, column| {
             let mut step = SVector::<f64, 4>::zeros();
             step[column] = 1e-6;

@@ -9,8 +9,10 @@ use crate::estimate::measurement::{GateMemory, MeasurementMask, UpdateReport, co
 use crate::estimate::settings::{FilterSettings, ValidatedSettings};
 use crate::estimate::sigma_points::Moments;
 use crate::estimate::symmetric::{require_finite_and_symmetric, require_finite_vector, symmetrise};
-use crate::estimate::{Diagnostics, Estimate, Filter, check_finite_result, check_prediction_arguments};
-use crate::integrate::{discrete_jacobian, measurement_jacobian};
+use crate::estimate::{
+    Diagnostics, Estimate, Filter, check_finite_result, check_finite_vector_result, check_prediction_arguments,
+};
+use crate::integrate::measurement_jacobian;
 use crate::model::{Model, Outputs};
 
 /// Extended Kalman filter of `NX` states and `NZ` measurements, noise additive (W = V = I in
@@ -67,7 +69,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> Filter<NX, NU, NZ> for E
     ) -> Result<(), Error> {
         check_prediction_arguments(input, time_step)?;
         // [E (3.3)], [spec fivebar, errata 5 and 6]: the a posteriori estimate through the RK4 map.
-        let (state, transition) = discrete_jacobian::<M, NX, NU, NZ>(model, &self.state, input, time_step);
+        let (state, transition) = model.transition_jacobian(&self.state, input, time_step);
         // [E (3.3)]
         let covariance =
             symmetrise(&(transition * self.covariance * transition.transpose() + self.settings.settings.process_noise));
@@ -89,10 +91,11 @@ impl<const NX: usize, const NU: usize, const NZ: usize> Filter<NX, NU, NZ> for E
     /// K_k  = P⁻_k H_kᵀ S⁻¹                                  [E (3.4)]
     /// x̂_k  = x̂⁻_k + K_k ν                                   [E (3.4)]
     /// P_k  = (I − K_k H_k) P⁻_k (I − K_k H_k)ᵀ + K_k R' K_kᵀ   Joseph form of [E (3.4)]
+    ///      = P⁻_k − K_k Cᵀ − C K_kᵀ + K_k S K_kᵀ,   C = P⁻_k H_kᵀ, as computed
     /// NIS  = νᵀ S⁻¹ ν
     /// ```
-    /// The Joseph form equals (3.4)'s `(I − K H) P⁻` for the optimal gain and stays symmetric
-    /// positive semi-definite under rounding and after a repaired `S`.
+    /// The Joseph form equals (3.4)'s `(I − K H) P⁻` for the optimal gain and holds for any
+    /// gain, so after a repaired `S` the covariance is still that of the estimate made.
     fn update<M: Model<NX, NU, NZ>>(
         &mut self,
         model: &M,
@@ -133,9 +136,12 @@ impl<const NX: usize, const NU: usize, const NZ: usize> Filter<NX, NU, NZ> for E
         let k = gain.gain;
         // [E (3.4)]
         let state = self.state + k * innovation;
-        let reduction = SMatrix::<f64, NX, NX>::identity() - k * sensitivity;
-        // [E (3.4)], Joseph form.
-        let covariance = symmetrise(&(reduction * self.covariance * reduction.transpose() + k * noise * k.transpose()));
+        // [E (3.4)], Joseph form multiplied out: with C = P Hᵀ and the unrepaired S,
+        // (I − K H) P (I − K H)ᵀ + K R' Kᵀ = P − K Cᵀ − C Kᵀ + K S Kᵀ for any K, so a gain from a
+        // repaired S still gets its true covariance, at the cost of products with K only.
+        let k_cross = k * cross.transpose();
+        let covariance =
+            symmetrise(&(self.covariance - k_cross - k_cross.transpose() + k * innovation_covariance * k.transpose()));
         check_finite_result("EKF update", &state, &covariance)?;
         diagnostics.updates += 1;
         self.state = state;
@@ -168,6 +174,18 @@ impl<const NX: usize, const NU: usize, const NZ: usize> Filter<NX, NU, NZ> for E
         let covariance = symmetrise(&(sensitivity * self.covariance * sensitivity.transpose()));
         check_finite_result("EKF output moments", &mean, &covariance)?;
         Ok(Moments { mean, covariance, repair: None })
+    }
+
+    /// `ȳ = g(x̂, u)`.
+    fn output_mean<O: Outputs<NX, NU, NY>, const NY: usize>(
+        &self,
+        model: &O,
+        input: &SVector<f64, NU>,
+    ) -> Result<SVector<f64, NY>, Error> {
+        require_finite_vector("input u", input)?;
+        let mean = model.outputs(&self.state, input);
+        check_finite_vector_result("EKF output mean", "output", &mean)?;
+        Ok(mean)
     }
 }
 

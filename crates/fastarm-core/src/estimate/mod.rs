@@ -95,6 +95,17 @@ pub trait Filter<const NX: usize, const NU: usize, const NZ: usize>: Estimate<NX
         model: &M,
         input: &SVector<f64, NU>,
     ) -> Result<Moments<NY>, Error>;
+
+    /// The mean of [`Filter::output_moments`] without the covariance, for callers that need
+    /// only the estimate (the Monte Carlo RMSE): the same numbers, for less work.
+    ///
+    /// # Errors
+    /// As [`Filter::output_moments`].
+    fn output_mean<M: Outputs<NX, NU, NY>, const NY: usize>(
+        &self,
+        model: &M,
+        input: &SVector<f64, NU>,
+    ) -> Result<SVector<f64, NY>, Error>;
 }
 
 /// How often one kind of repair was made, and the largest of them.
@@ -177,11 +188,21 @@ pub(crate) fn check_finite_result<const NX: usize>(
     state: &SVector<f64, NX>,
     covariance: &SMatrix<f64, NX, NX>,
 ) -> Result<(), Error> {
-    if let Some((i, _, value)) = symmetric::first_non_finite(state) {
-        return Err(Error::Numerical(format!("{step} produced a non-finite state: entry {i} = {value}")));
-    }
+    check_finite_vector_result(step, "state", state)?;
     if let Some((i, j, value)) = symmetric::first_non_finite(covariance) {
         return Err(Error::Numerical(format!("{step} produced a non-finite covariance: entry ({i}, {j}) = {value}")));
     }
     Ok(())
+}
+
+/// A [`Error::Numerical`] naming `step`, `what` and the entry if `vector` is not finite.
+pub(crate) fn check_finite_vector_result<const N: usize>(
+    step: &str,
+    what: &str,
+    vector: &SVector<f64, N>,
+) -> Result<(), Error> {
+    match symmetric::first_non_finite(vector) {
+        Some((i, _, value)) => Err(Error::Numerical(format!("{step} produced a non-finite {what}: entry {i} = {value}"))),
+        None => Ok(()),
+    }
 }

@@ -188,5 +188,10 @@ pub(crate) fn require_finite_and_symmetric<const N: usize>(
 pub(crate) fn first_non_finite<const R: usize, const C: usize>(
     matrix: &SMatrix<f64, R, C>,
 ) -> Option<(usize, usize, f64)> {
+    // A branch-free pass over the contiguous storage first: it vectorises, and filters check
+    // every step's result.
+    if matrix.as_slice().iter().fold(true, |finite, v| finite & v.is_finite()) {
+        return None;
+    }
     matrix.iter().enumerate().find(|(_, v)| !v.is_finite()).map(|(k, v)| (k % R, k / R, *v))
 }

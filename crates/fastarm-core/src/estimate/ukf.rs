@@ -15,6 +15,8 @@
 //! symmetrised when computed, and a failed factorisation goes to the [`RepairPolicy`] and is
 //! counted in [`Diagnostics`].
 
+use std::ops::{AddAssign, SubAssign};
+
 use nalgebra::{SMatrix, SVector};
 
 use crate::error::Error;
@@ -23,8 +25,10 @@ use crate::estimate::repair::{Repair, RepairPolicy, factorise};
 use crate::estimate::settings::{FilterSettings, ValidatedSettings};
 use crate::estimate::sigma_points::{CentredPoints, Moments, SigmaWeights, UnscentedScaling, draw, transform};
 use crate::estimate::symmetric::{require_finite_and_symmetric, require_finite_vector, symmetrise};
-use crate::estimate::{Diagnostics, Estimate, Filter, check_finite_result, check_prediction_arguments};
-use crate::integrate::discrete_step;
+use crate::estimate::{
+    Diagnostics, Estimate, Filter, check_finite_result, check_finite_vector_result, check_prediction_arguments,
+};
+use crate::integrate::discrete_increment;
 use crate::model::{Model, Outputs};
 
 /// Sigma points of `(x̂, P)` and the repair of `P` they needed.
@@ -39,6 +43,48 @@ fn state_sigma_points<const NX: usize, const S: usize>(
     Ok((draw::<NX, S>(state, &factorisation.lower(), weights), factorisation.repair))
 }
 
+/// `F(χ_i, u)` of every state point `[E (4.2), (4.7)]`, column 0 the centre. A point equal to
+/// the centre in the [`Model::DRIVING_STATES`] leading entries gets the centre's RK4 increment
+/// instead of an integration of its own: the same numbers, since every RK4 stage reads only
+/// those entries. For the paper's 12-state model 17 points are integrated, of 25 (additive)
+/// or 57 (augmented, whose noise points share the centre's state).
+fn propagate<M, const NX: usize, const NU: usize, const NZ: usize, const S: usize>(
+    model: &M,
+    states: &SMatrix<f64, NX, S>,
+    input: &SVector<f64, NU>,
+    time_step: f64,
+) -> SMatrix<f64, NX, S>
+where
+    M: Model<NX, NU, NZ>,
+{
+    let centre: SVector<f64, NX> = states.column(0).into_owned();
+    let centre_increment = discrete_increment::<M, f64, NX, NU, NZ>(model, &centre, input, time_step);
+    let driving = M::DRIVING_STATES;
+    let mut propagated = *states;
+    for mut column in propagated.column_iter_mut() {
+        let increment = if column.rows(0, driving) == centre.rows(0, driving) {
+            centre_increment
+        } else {
+            discrete_increment::<M, f64, NX, NU, NZ>(model, &column.clone_owned(), input, time_step)
+        };
+        column += increment;
+    }
+    propagated
+}
+
+/// The outputs `Y_i = g(χ_i, u)` of the state parts of a sigma set, centred `[E (4.2)]`.
+fn output_points<O, const NX: usize, const NU: usize, const NY: usize, const S: usize>(
+    model: &O,
+    input: &SVector<f64, NU>,
+    states: &SMatrix<f64, NX, S>,
+    weights: &SigmaWeights,
+) -> CentredPoints<NY, S>
+where
+    O: Outputs<NX, NU, NY>,
+{
+    CentredPoints::new(&transform(states, |x| model.outputs(x, input)), weights)
+}
+
 /// Output moments `[E (4.2)-(4.3)]` from the state parts of a sigma set.
 fn output_moments_of<O, const NX: usize, const NU: usize, const NY: usize, const S: usize>(
     model: &O,
@@ -50,10 +96,25 @@ fn output_moments_of<O, const NX: usize, const NU: usize, const NY: usize, const
 where
     O: Outputs<NX, NU, NY>,
 {
-    let outputs = CentredPoints::new(&transform(states, |x| model.outputs(x, input)), weights);
+    let outputs = output_points(model, input, states, weights);
     let (mean, covariance) = (outputs.mean(), outputs.covariance(weights));
     check_finite_result("UKF output moments", &mean, &covariance)?;
     Ok(Moments { mean, covariance, repair })
+}
+
+/// The output mean `[E (4.3)]` from the state parts of a sigma set.
+fn output_mean_of<O, const NX: usize, const NU: usize, const NY: usize, const S: usize>(
+    model: &O,
+    input: &SVector<f64, NU>,
+    states: &SMatrix<f64, NX, S>,
+    weights: &SigmaWeights,
+) -> Result<SVector<f64, NY>, Error>
+where
+    O: Outputs<NX, NU, NY>,
+{
+    let mean = output_points(model, input, states, weights).mean();
+    check_finite_vector_result("UKF output mean", "output", &mean)?;
+    Ok(mean)
 }
 
 /// The measurement update shared by both forms: the innovation gate, then `[E (4.8)]`, from
@@ -199,10 +260,8 @@ impl<const NX: usize, const NU: usize, const NZ: usize, const S: usize> Filter<N
             state_sigma_points::<NX, S>(&self.state, &self.covariance, &self.weights, &self.settings.settings.repair)?;
         diagnostics.state_covariance.record(repair);
         // [E (4.2)]
-        let propagated = CentredPoints::new(
-            &transform(&points, |x| discrete_step::<M, f64, NX, NU, NZ>(model, x, input, time_step)),
-            &self.weights,
-        );
+        let propagated =
+            CentredPoints::new(&propagate::<M, NX, NU, NZ, S>(model, &points, input, time_step), &self.weights);
         // [E (4.3)]
         let state = propagated.mean();
         let covariance = symmetrise(&(propagated.covariance(&self.weights) + self.settings.settings.process_noise));
@@ -284,6 +343,18 @@ impl<const NX: usize, const NU: usize, const NZ: usize, const S: usize> Filter<N
         let (points, repair) =
             state_sigma_points::<NX, S>(&self.state, &self.covariance, &self.weights, &self.settings.settings.repair)?;
         output_moments_of(model, input, &points, &self.weights, repair)
+    }
+
+    /// `ȳ = Σ W^m_i g(χ_i, u)` `[E (4.1)-(4.3)]`.
+    fn output_mean<O: Outputs<NX, NU, NY>, const NY: usize>(
+        &self,
+        model: &O,
+        input: &SVector<f64, NU>,
+    ) -> Result<SVector<f64, NY>, Error> {
+        require_finite_vector("input u", input)?;
+        let (points, _) =
+            state_sigma_points::<NX, S>(&self.state, &self.covariance, &self.weights, &self.settings.settings.repair)?;
+        output_mean_of(model, input, &points, &self.weights)
     }
 }
 
@@ -374,21 +445,49 @@ impl<const NX: usize, const NZ: usize, const L: usize, const S: usize> Augmented
     }
 
     /// Augmented sigma points `[E (4.5), (4.6), (4.9)]` of `x̂^a = (x̂, 0, 0)`,
-    /// `P^a = blockdiag(P, Q, R)`; with `process_noise` false the Q block is zero (an update
-    /// with no time update before it has no process noise to carry).
-    fn augmented_sigma_points(&self, process_noise: bool) -> Result<(SMatrix<f64, L, S>, Option<Repair>), Error> {
+    /// `P^a = blockdiag(P, Q, R)`, in their state, process-noise and measurement-noise parts;
+    /// with `process_noise` false the Q block is zero (an update with no time update before it
+    /// has no process noise to carry).
+    fn augmented_sigma_points(&self, process_noise: bool) -> Result<(AugmentedPoints<NX, NZ, S>, Option<Repair>), Error> {
         let factorisation = factorise(&self.covariance, &self.settings.settings.repair, "state covariance P")?;
-        // √(blockdiag(P, Q, R)) = blockdiag(√P, √Q, √R).
-        let mut factor = SMatrix::<f64, L, L>::zeros();
-        factor.fixed_view_mut::<NX, NX>(0, 0).copy_from(&factorisation.lower());
+        // √(blockdiag(P, Q, R)) = blockdiag(√P, √Q, √R): a column of one block moves only that
+        // block's part of its two sigma points [E (4.6)].
+        let spread = self.weights.spread;
+        let mut points = AugmentedPoints {
+            states: SMatrix::from_fn(|i, _| self.state[i]),
+            process_noise: SMatrix::zeros(),
+            measurement_noise: SMatrix::zeros(),
+        };
+        spread_block::<NX, S, L>(&mut points.states, &factorisation.lower(), 0, spread);
         if process_noise {
-            factor.fixed_view_mut::<NX, NX>(NX, NX).copy_from(&self.settings.process_noise_factor);
+            spread_block::<NX, S, L>(&mut points.process_noise, &self.settings.process_noise_factor, NX, spread);
         }
-        factor.fixed_view_mut::<NZ, NZ>(2 * NX, 2 * NX).copy_from(&self.settings.measurement_noise_factor);
-        let mut mean = SVector::<f64, L>::zeros();
-        mean.fixed_rows_mut::<NX>(0).copy_from(&self.state);
-        // [E (4.6)]
-        Ok((draw::<L, S>(&mean, &factor, &self.weights), factorisation.repair))
+        spread_block::<NZ, S, L>(&mut points.measurement_noise, &self.settings.measurement_noise_factor, 2 * NX, spread);
+        Ok((points, factorisation.repair))
+    }
+}
+
+/// An augmented sigma set `χ^a = (χ^x, χ^w, χ^v)` `[E (4.6)]`, by part.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct AugmentedPoints<const NX: usize, const NZ: usize, const S: usize> {
+    states: SMatrix<f64, NX, S>,
+    process_noise: SMatrix<f64, NX, S>,
+    measurement_noise: SMatrix<f64, NZ, S>,
+}
+
+/// Adds `± spread factor_i` to the part `points` of the sigma points `1 + offset + i` and
+/// `1 + L + offset + i`, for the columns `factor_i` of one diagonal block of `√P^a` that starts
+/// at row `offset` `[E (4.6)]`.
+fn spread_block<const R: usize, const S: usize, const L: usize>(
+    points: &mut SMatrix<f64, R, S>,
+    factor: &SMatrix<f64, R, R>,
+    offset: usize,
+    spread: f64,
+) {
+    for i in 0..R {
+        let step = factor.column(i) * spread;
+        points.column_mut(1 + offset + i).add_assign(&step);
+        points.column_mut(1 + L + offset + i).sub_assign(&step);
     }
 }
 
@@ -415,22 +514,15 @@ impl<const NX: usize, const NU: usize, const NZ: usize, const L: usize, const S:
         let mut diagnostics = self.diagnostics;
         let (points, repair) = self.augmented_sigma_points(true)?;
         diagnostics.state_covariance.record(repair);
-        let mut states = SMatrix::<f64, NX, S>::zeros();
-        for i in 0..S {
-            let column = points.column(i);
-            let x: SVector<f64, NX> = column.fixed_rows::<NX>(0).into_owned();
-            // [E (4.7)]
-            let propagated =
-                discrete_step::<M, f64, NX, NU, NZ>(model, &x, input, time_step) + column.fixed_rows::<NX>(NX);
-            states.set_column(i, &propagated);
-        }
+        // [E (4.7)]
+        let states = propagate::<M, NX, NU, NZ, S>(model, &points.states, input, time_step) + points.process_noise;
         let centred = CentredPoints::new(&states, &self.weights);
         // [E (4.7)]
         let state = centred.mean();
         let covariance = centred.covariance(&self.weights);
         check_finite_result("augmented UKF prediction", &state, &covariance)?;
         diagnostics.predictions += 1;
-        self.prior = Some(PriorSigmaPoints { states, measurement_noise: points.fixed_rows::<NZ>(2 * NX).into_owned() });
+        self.prior = Some(PriorSigmaPoints { states, measurement_noise: points.measurement_noise });
         self.state = state;
         self.covariance = covariance;
         self.diagnostics = diagnostics;
@@ -463,15 +555,14 @@ impl<const NX: usize, const NU: usize, const NZ: usize, const L: usize, const S:
         }
         let mut diagnostics = self.diagnostics;
         let mut gate_memory = self.gate_memory;
-        let prior = match self.prior {
+        let drawn;
+        let prior = match &self.prior {
             Some(prior) => prior,
             None => {
                 let (points, repair) = self.augmented_sigma_points(false)?;
                 diagnostics.state_covariance.record(repair);
-                PriorSigmaPoints {
-                    states: points.fixed_rows::<NX>(0).into_owned(),
-                    measurement_noise: points.fixed_rows::<NZ>(2 * NX).into_owned(),
-                }
+                drawn = PriorSigmaPoints { states: points.states, measurement_noise: points.measurement_noise };
+                &drawn
             }
         };
         // [E (4.7)]
@@ -513,8 +604,18 @@ impl<const NX: usize, const NU: usize, const NZ: usize, const L: usize, const S:
     ) -> Result<Moments<NY>, Error> {
         require_finite_vector("input u", input)?;
         let (points, repair) = self.augmented_sigma_points(false)?;
-        let states: SMatrix<f64, NX, S> = points.fixed_rows::<NX>(0).into_owned();
-        output_moments_of(model, input, &states, &self.weights, repair)
+        output_moments_of(model, input, &points.states, &self.weights, repair)
+    }
+
+    /// `ȳ = Σ W^m_i g(χ^x_i, u)` `[E (4.1)-(4.3)]`.
+    fn output_mean<O: Outputs<NX, NU, NY>, const NY: usize>(
+        &self,
+        model: &O,
+        input: &SVector<f64, NU>,
+    ) -> Result<SVector<f64, NY>, Error> {
+        require_finite_vector("input u", input)?;
+        let (points, _) = self.augmented_sigma_points(false)?;
+        output_mean_of(model, input, &points.states, &self.weights)
     }
 }
 

@@ -12,9 +12,10 @@
 //! link side, so the gear ratios of Table 2 (r_m = 50) do not enter the equations and are not
 //! parameters here.
 
-use nalgebra::SVector;
+use nalgebra::{SMatrix, SVector};
 
 use crate::error::Error;
+use crate::integrate::discrete_jacobian;
 use crate::model::{Model, Outputs, Quantity};
 use crate::parameters::{ParameterInfo, ParameterSet, Sign, check_each};
 use crate::scalar::Real;
@@ -328,6 +329,8 @@ impl Model<12, 2, 4> for FiveBarPaper {
     const STATES: [Quantity; 12] = FIVEBAR_QUANTITIES;
     const INPUTS: [Quantity; 2] = INPUTS;
     const MEASUREMENTS: [Quantity; 4] = MEASUREMENTS;
+    /// `x9..x12` are driven by `x1..x8` and never feed back `[E (2.5)]`.
+    const DRIVING_STATES: usize = 8;
 
     /// `x9..x12` are driven by `x1..x8` and never feed back: exactly (2.5) as printed.
     fn dynamics<T: Real>(&self, x: &SVector<T, 12>, u: &SVector<f64, 2>) -> SVector<T, 12> {
@@ -336,6 +339,16 @@ impl Model<12, 2, 4> for FiveBarPaper {
 
     fn measure<T: Real>(&self, x: &SVector<T, 12>) -> SVector<T, 4> {
         measure_links(x)
+    }
+
+    /// Differentiates over the 8 driving states; the columns of x9..x12 are unit columns.
+    fn transition_jacobian(
+        &self,
+        x: &SVector<f64, 12>,
+        u: &SVector<f64, 2>,
+        dt: f64,
+    ) -> (SVector<f64, 12>, SMatrix<f64, 12, 12>) {
+        discrete_jacobian::<Self, { <Self as Model<12, 2, 4>>::DRIVING_STATES }, 12, 2, 4>(self, x, u, dt)
     }
 }
 

@@ -412,8 +412,8 @@ where
         if k < truth.first_evaluated {
             continue;
         }
-        let outputs = filter.output_moments(model, &truth.inputs[k]).map_err(at_row)?;
-        squared_error += (outputs.mean - truth.quantities[k]).map(|e| e * e);
+        let outputs = filter.output_mean(model, &truth.inputs[k]).map_err(at_row)?;
+        squared_error += (outputs - truth.quantities[k]).map(|e| e * e);
         let error = true_state::<NX>(&truth.quantities[k]) - filter.state();
         let nees = normalised_error_squared(&error, filter.covariance()).map_err(at_row)?;
         nees_sum += nees;

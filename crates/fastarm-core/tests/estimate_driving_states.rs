@@ -1,0 +1,91 @@
+//! The work that [`Model::DRIVING_STATES`] lets the filters skip changes no number: the paper's
+//! 12-state five-bar (8 driving states) filtered as it is and wrapped as a model that declares
+//! all 12 states driving gives bit-identical estimates, covariances and reports over the paper
+//! scenario, for the EKF (Jacobian over 8 directions) and both UKFs (sigma points that moved only
+//! x9..x12 reuse the centre's RK4 increment).
+
+use fastarm_core::estimate::fivebar::{
+    PaperAugmentedUnscentedKalmanFilter, PaperExtendedKalmanFilter, PaperUnscentedKalmanFilter, paper_settings,
+};
+use fastarm_core::estimate::{Estimate, Filter, UnscentedScaling};
+use fastarm_core::integrate::ReferenceIntegrator;
+use fastarm_core::models::fivebar::{FiveBarConsistent, FiveBarPaper};
+use fastarm_core::scalar::Real;
+use fastarm_core::scenarios::fivebar_paper as paper;
+use fastarm_core::sim::sensors::GaussianNoise;
+use fastarm_core::sim::simulate::simulate;
+use fastarm_core::{Model, Quantity};
+use nalgebra::{SMatrix, SVector};
+
+/// The paper model, declaring (truthfully but uselessly) that its dynamics read all 12 states.
+struct AllDriving(FiveBarPaper);
+
+impl Model<12, 2, 4> for AllDriving {
+    const NAME: &'static str = "fivebar-paper-all-driving";
+    const STATES: [Quantity; 12] = FiveBarPaper::STATES;
+    const INPUTS: [Quantity; 2] = FiveBarPaper::INPUTS;
+    const MEASUREMENTS: [Quantity; 4] = FiveBarPaper::MEASUREMENTS;
+
+    fn dynamics<T: Real>(&self, x: &SVector<T, 12>, u: &SVector<f64, 2>) -> SVector<T, 12> {
+        self.0.dynamics(x, u)
+    }
+
+    fn measure<T: Real>(&self, x: &SVector<T, 12>) -> SVector<T, 4> {
+        self.0.measure(x)
+    }
+}
+
+/// Measurements of the paper scenario, seed 1, and the constant input.
+fn paper_log() -> (Vec<SVector<f64, 4>>, SVector<f64, 2>) {
+    let model = FiveBarConsistent::default();
+    let rows = (paper::DURATION / paper::SAMPLE_PERIOD + 1e-9).floor() as usize + 1;
+    let input = SVector::from(paper::INPUT);
+    let x0: SVector<f64, 8> = SVector::from_fn(|i, _| paper::INITIAL_STATE[i]);
+    let integrator = ReferenceIntegrator::new(paper::TRUTH_STEP).unwrap();
+    let states = simulate(&model, &x0, &vec![input; rows], paper::SAMPLE_PERIOD, &integrator).unwrap();
+    let r = SMatrix::from_diagonal(&SVector::from(paper::MEASUREMENT_NOISE));
+    let mut noise = GaussianNoise::new(&r, 1).unwrap();
+    (states.iter().map(|x| model.measure(x) + noise.sample()).collect(), input)
+}
+
+/// Runs `filter` over the log with `model`, collecting every estimate and covariance.
+fn estimates<F, M>(mut filter: F, model: &M) -> Vec<(SVector<f64, 12>, SMatrix<f64, 12, 12>)>
+where
+    F: Filter<12, 2, 4>,
+    M: Model<12, 2, 4>,
+{
+    let (measurements, input) = paper_log();
+    let mut out = Vec::with_capacity(measurements.len());
+    for (k, z) in measurements.iter().enumerate() {
+        if k > 0 {
+            filter.predict(model, &input, paper::SAMPLE_PERIOD).unwrap();
+        }
+        filter.update(model, z).unwrap();
+        out.push((*filter.state(), *filter.covariance()));
+    }
+    out
+}
+
+fn assert_same<F: Filter<12, 2, 4> + Clone>(filter: F) {
+    let shortcut = estimates(filter.clone(), &FiveBarPaper::default());
+    let full = estimates(filter, &AllDriving(FiveBarPaper::default()));
+    assert_eq!(shortcut.len(), 715);
+    for (k, (a, b)) in shortcut.iter().zip(&full).enumerate() {
+        assert_eq!(a, b, "row {k}");
+    }
+}
+
+#[test]
+fn ekf_over_the_driving_states_is_the_full_ekf() {
+    assert_same(PaperExtendedKalmanFilter::new(paper_settings()).unwrap());
+}
+
+#[test]
+fn additive_ukf_reusing_increments_is_the_full_additive_ukf() {
+    assert_same(PaperUnscentedKalmanFilter::new(paper_settings(), UnscentedScaling::PAPER).unwrap());
+}
+
+#[test]
+fn augmented_ukf_reusing_increments_is_the_full_augmented_ukf() {
+    assert_same(PaperAugmentedUnscentedKalmanFilter::new(paper_settings(), UnscentedScaling::PAPER).unwrap());
+}
