@@ -103,11 +103,17 @@ pub fn draw<const L: usize, const S: usize>(
     let mut points = SMatrix::<f64, L, S>::zeros();
     points.set_column(0, mean);
     for i in 0..L {
-        let step = factor.column(i) * weights.spread;
+        let step = column(factor, i) * weights.spread;
         points.set_column(1 + i, &(mean + step));
         points.set_column(1 + L + i, &(mean - step));
     }
     points
+}
+
+/// Column `i` of `matrix`, copied from its contiguous storage (a view's `into_owned` walks a
+/// strided iterator, which costs more than the filters' arithmetic on it).
+pub(crate) fn column<const N: usize, const S: usize>(matrix: &SMatrix<f64, N, S>, i: usize) -> SVector<f64, N> {
+    SVector::from_column_slice(&matrix.as_slice()[i * N..(i + 1) * N])
 }
 
 /// Applies `f` to every column of `points`.
@@ -117,7 +123,7 @@ pub fn transform<const N: usize, const M: usize, const S: usize>(
 ) -> SMatrix<f64, M, S> {
     let mut out = SMatrix::<f64, M, S>::zeros();
     for i in 0..S {
-        out.set_column(i, &f(&points.column(i).into_owned()));
+        out.set_column(i, &f(&column(points, i)));
     }
     out
 }
@@ -136,7 +142,7 @@ pub struct CentredPoints<const N: usize, const S: usize> {
 impl<const N: usize, const S: usize> CentredPoints<N, S> {
     /// Centres the transformed points `points` (column 0 is the transformed centre point).
     pub fn new(points: &SMatrix<f64, N, S>, weights: &SigmaWeights) -> Self {
-        let centre: SVector<f64, N> = points.column(0).into_owned();
+        let centre = column(points, 0);
         let mut deviations = *points;
         for mut column in deviations.column_iter_mut() {
             column -= &centre;

@@ -23,7 +23,7 @@ use crate::error::Error;
 use crate::estimate::measurement::{GateMemory, MeasurementMask, UpdateReport, correction};
 use crate::estimate::repair::{Repair, RepairPolicy, factorise};
 use crate::estimate::settings::{FilterSettings, ValidatedSettings};
-use crate::estimate::sigma_points::{CentredPoints, Moments, SigmaWeights, UnscentedScaling, draw, transform};
+use crate::estimate::sigma_points::{CentredPoints, Moments, SigmaWeights, UnscentedScaling, column, draw, transform};
 use crate::estimate::symmetric::{require_finite_and_symmetric, require_finite_vector, symmetrise};
 use crate::estimate::{
     Diagnostics, Estimate, Filter, check_finite_result, check_finite_vector_result, check_prediction_arguments,
@@ -57,17 +57,18 @@ fn propagate<M, const NX: usize, const NU: usize, const NZ: usize, const S: usiz
 where
     M: Model<NX, NU, NZ>,
 {
-    let centre: SVector<f64, NX> = states.column(0).into_owned();
+    let centre = column(states, 0);
     let centre_increment = discrete_increment::<M, f64, NX, NU, NZ>(model, &centre, input, time_step);
     let driving = M::DRIVING_STATES;
-    let mut propagated = *states;
-    for mut column in propagated.column_iter_mut() {
-        let increment = if column.rows(0, driving) == centre.rows(0, driving) {
+    let mut propagated = SMatrix::<f64, NX, S>::zeros();
+    for i in 0..S {
+        let point = column(states, i);
+        let increment = if point.as_slice()[..driving] == centre.as_slice()[..driving] {
             centre_increment
         } else {
-            discrete_increment::<M, f64, NX, NU, NZ>(model, &column.clone_owned(), input, time_step)
+            discrete_increment::<M, f64, NX, NU, NZ>(model, &point, input, time_step)
         };
-        column += increment;
+        propagated.set_column(i, &(point + increment));
     }
     propagated
 }
@@ -380,15 +381,6 @@ impl<const NX: usize, const NZ: usize, const S: usize> Estimate<NX> for Unscente
     }
 }
 
-/// The propagated sigma points a time update leaves for the measurement update of the
-/// augmented form `[E (4.7)]`: their state parts `χ^x_{k|k−1}` and the measurement-noise
-/// parts `χ^v_{k−1}` of the same sigma set.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct PriorSigmaPoints<const NX: usize, const NZ: usize, const S: usize> {
-    states: SMatrix<f64, NX, S>,
-    measurement_noise: SMatrix<f64, NZ, S>,
-}
-
 /// Augmented unscented Kalman filter `[E (4.5)-(4.9)]` of `NX` states and `NZ` measurements,
 /// augmented dimension `L = 2 NX + NZ` and `S = 2 L + 1` sigma points.
 #[derive(Debug, Clone, PartialEq)]
@@ -400,7 +392,9 @@ pub struct AugmentedUnscentedKalmanFilter<const NX: usize, const NZ: usize, cons
     covariance: SMatrix<f64, NX, NX>,
     diagnostics: Diagnostics,
     gate_memory: GateMemory<NZ>,
-    prior: Option<PriorSigmaPoints<NX, NZ, S>>,
+    /// The state parts `χ^x_{k|k−1}` of the sigma points a time update propagated, for the
+    /// measurement update after it `[E (4.7)]`.
+    prior: Option<SMatrix<f64, NX, S>>,
 }
 
 impl<const NX: usize, const NZ: usize, const L: usize, const S: usize> AugmentedUnscentedKalmanFilter<NX, NZ, L, S> {
@@ -444,48 +438,32 @@ impl<const NX: usize, const NZ: usize, const L: usize, const S: usize> Augmented
         &self.weights
     }
 
-    /// Augmented sigma points `[E (4.5), (4.6), (4.9)]` of `x̂^a = (x̂, 0, 0)`,
-    /// `P^a = blockdiag(P, Q, R)`, in their state, process-noise and measurement-noise parts;
-    /// with `process_noise` false the Q block is zero (an update with no time update before it
-    /// has no process noise to carry).
-    fn augmented_sigma_points(&self, process_noise: bool) -> Result<(AugmentedPoints<NX, NZ, S>, Option<Repair>), Error> {
+    /// The state parts `χ^x` of the augmented sigma points `[E (4.5), (4.6), (4.9)]` of
+    /// `x̂^a = (x̂, 0, 0)`, `P^a = blockdiag(P, Q, R)`.
+    ///
+    /// `√P^a = blockdiag(√P, √Q, √R)`, so a column of one block moves only that block's part of
+    /// its two sigma points: the state parts are `x̂ ± γ √P_i` at points `1 + i`, `1 + L + i` and
+    /// `x̂` elsewhere; the noise parts `χ^w`, `χ^v` are `± γ √Q_i`, `± γ √R_i` at their points and
+    /// zero elsewhere, and are added where they enter ([`add_block`]).
+    fn state_points(&self) -> Result<(SMatrix<f64, NX, S>, Option<Repair>), Error> {
         let factorisation = factorise(&self.covariance, &self.settings.settings.repair, "state covariance P")?;
-        // √(blockdiag(P, Q, R)) = blockdiag(√P, √Q, √R): a column of one block moves only that
-        // block's part of its two sigma points [E (4.6)].
-        let spread = self.weights.spread;
-        let mut points = AugmentedPoints {
-            states: SMatrix::from_fn(|i, _| self.state[i]),
-            process_noise: SMatrix::zeros(),
-            measurement_noise: SMatrix::zeros(),
-        };
-        spread_block::<NX, S, L>(&mut points.states, &factorisation.lower(), 0, spread);
-        if process_noise {
-            spread_block::<NX, S, L>(&mut points.process_noise, &self.settings.process_noise_factor, NX, spread);
-        }
-        spread_block::<NZ, S, L>(&mut points.measurement_noise, &self.settings.measurement_noise_factor, 2 * NX, spread);
-        Ok((points, factorisation.repair))
+        let mut states = SMatrix::from_fn(|i, _| self.state[i]);
+        add_block::<NX, S, L>(&mut states, &factorisation.lower(), 0, self.weights.spread);
+        Ok((states, factorisation.repair))
     }
 }
 
-/// An augmented sigma set `χ^a = (χ^x, χ^w, χ^v)` `[E (4.6)]`, by part.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct AugmentedPoints<const NX: usize, const NZ: usize, const S: usize> {
-    states: SMatrix<f64, NX, S>,
-    process_noise: SMatrix<f64, NX, S>,
-    measurement_noise: SMatrix<f64, NZ, S>,
-}
-
-/// Adds `± spread factor_i` to the part `points` of the sigma points `1 + offset + i` and
-/// `1 + L + offset + i`, for the columns `factor_i` of one diagonal block of `√P^a` that starts
-/// at row `offset` `[E (4.6)]`.
-fn spread_block<const R: usize, const S: usize, const L: usize>(
+/// Adds the block of `√P^a` that starts at row and column `offset`, `factor`, to the sigma
+/// points it moves `[E (4.6)]`: `+ spread factor_i` to point `1 + offset + i` and
+/// `− spread factor_i` to point `1 + L + offset + i`, in the rows `points` holds.
+fn add_block<const R: usize, const S: usize, const L: usize>(
     points: &mut SMatrix<f64, R, S>,
     factor: &SMatrix<f64, R, R>,
     offset: usize,
     spread: f64,
 ) {
     for i in 0..R {
-        let step = factor.column(i) * spread;
+        let step = column(factor, i) * spread;
         points.column_mut(1 + offset + i).add_assign(&step);
         points.column_mut(1 + L + offset + i).sub_assign(&step);
     }
@@ -512,17 +490,18 @@ impl<const NX: usize, const NU: usize, const NZ: usize, const L: usize, const S:
     ) -> Result<(), Error> {
         check_prediction_arguments(input, time_step)?;
         let mut diagnostics = self.diagnostics;
-        let (points, repair) = self.augmented_sigma_points(true)?;
+        let (points, repair) = self.state_points()?;
         diagnostics.state_covariance.record(repair);
-        // [E (4.7)]
-        let states = propagate::<M, NX, NU, NZ, S>(model, &points.states, input, time_step) + points.process_noise;
+        // [E (4.7)]: F(χ^x) + χ^w.
+        let mut states = propagate::<M, NX, NU, NZ, S>(model, &points, input, time_step);
+        add_block::<NX, S, L>(&mut states, &self.settings.process_noise_factor, NX, self.weights.spread);
         let centred = CentredPoints::new(&states, &self.weights);
         // [E (4.7)]
         let state = centred.mean();
         let covariance = centred.covariance(&self.weights);
         check_finite_result("augmented UKF prediction", &state, &covariance)?;
         diagnostics.predictions += 1;
-        self.prior = Some(PriorSigmaPoints { states, measurement_noise: points.measurement_noise });
+        self.prior = Some(states);
         self.state = state;
         self.covariance = covariance;
         self.diagnostics = diagnostics;
@@ -559,18 +538,19 @@ impl<const NX: usize, const NU: usize, const NZ: usize, const L: usize, const S:
         let prior = match &self.prior {
             Some(prior) => prior,
             None => {
-                let (points, repair) = self.augmented_sigma_points(false)?;
+                let (points, repair) = self.state_points()?;
                 diagnostics.state_covariance.record(repair);
-                drawn = PriorSigmaPoints { states: points.states, measurement_noise: points.measurement_noise };
+                drawn = points;
                 &drawn
             }
         };
-        // [E (4.7)]
-        let measurements = transform(&prior.states, |x| model.measure(x)) + prior.measurement_noise;
+        // [E (4.7)]: h(χ^x) + χ^v.
+        let mut measurements = transform(prior, |x| model.measure(x));
+        add_block::<NZ, S, L>(&mut measurements, &self.settings.measurement_noise_factor, 2 * NX, self.weights.spread);
         let (posterior, report) = unscented_update(
             &self.state,
             &self.covariance,
-            &prior.states,
+            prior,
             &measurements,
             measurement,
             mask,
@@ -603,8 +583,8 @@ impl<const NX: usize, const NU: usize, const NZ: usize, const L: usize, const S:
         input: &SVector<f64, NU>,
     ) -> Result<Moments<NY>, Error> {
         require_finite_vector("input u", input)?;
-        let (points, repair) = self.augmented_sigma_points(false)?;
-        output_moments_of(model, input, &points.states, &self.weights, repair)
+        let (points, repair) = self.state_points()?;
+        output_moments_of(model, input, &points, &self.weights, repair)
     }
 
     /// `ȳ = Σ W^m_i g(χ^x_i, u)` `[E (4.1)-(4.3)]`.
@@ -614,8 +594,8 @@ impl<const NX: usize, const NU: usize, const NZ: usize, const L: usize, const S:
         input: &SVector<f64, NU>,
     ) -> Result<SVector<f64, NY>, Error> {
         require_finite_vector("input u", input)?;
-        let (points, _) = self.augmented_sigma_points(false)?;
-        output_mean_of(model, input, &points.states, &self.weights)
+        let (points, _) = self.state_points()?;
+        output_mean_of(model, input, &points, &self.weights)
     }
 }
 
