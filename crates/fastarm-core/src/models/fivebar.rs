@@ -157,10 +157,30 @@ pub struct Joint {
     pub b: f64,
 }
 
+/// A link angle with its sine and cosine, computed once: the joint's terms need them several
+/// times, and for dual numbers each evaluation also carries the derivatives.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinkAngle<T> {
+    /// The angle q_l.
+    pub angle: T,
+    /// sin q_l.
+    pub sin: T,
+    /// cos q_l.
+    pub cos: T,
+}
+
+impl<T: Real> LinkAngle<T> {
+    /// The angle `angle` with its sine and cosine.
+    pub fn new(angle: T) -> Self {
+        let (sin, cos) = angle.sin_cos();
+        Self { angle, sin, cos }
+    }
+}
+
 impl Joint {
     /// Link acceleration `[E (2.5) x5', x6']`.
-    pub fn link_acceleration<T: Real>(&self, ql: T, qm: T) -> T {
-        (-(ql.cos() * self.gc) - (ql - qm) * self.k) / self.d
+    pub fn link_acceleration<T: Real>(&self, ql: &LinkAngle<T>, qm: T) -> T {
+        (-(ql.cos * self.gc) - (ql.angle - qm) * self.k) / self.d
     }
 
     /// Motor acceleration `[E (2.5) x7', x8']`.
@@ -169,14 +189,14 @@ impl Joint {
     }
 
     /// Link jerk, the time derivative of the link acceleration `[E (2.5) x9', x10']`.
-    pub fn link_jerk<T: Real>(&self, ql: T, dql: T, dqm: T) -> T {
-        (dql * ql.sin() * self.gc - (dql - dqm) * self.k) / self.d
+    pub fn link_jerk<T: Real>(&self, ql: &LinkAngle<T>, dql: T, dqm: T) -> T {
+        (dql * ql.sin * self.gc - (dql - dqm) * self.k) / self.d
     }
 
     /// Link snap, the time derivative of the jerk `[E (2.5) x11', x12']`, with the link and motor
     /// accelerations `ddql`, `ddqm` given.
-    pub fn link_snap<T: Real>(&self, ql: T, dql: T, ddql: T, ddqm: T) -> T {
-        (ddql * ql.sin() * self.gc + dql * dql * ql.cos() * self.gc - (ddql - ddqm) * self.k) / self.d
+    pub fn link_snap<T: Real>(&self, ql: &LinkAngle<T>, dql: T, ddql: T, ddqm: T) -> T {
+        (ddql * ql.sin * self.gc + dql * dql * ql.cos * self.gc - (ddql - ddqm) * self.k) / self.d
     }
 
     /// Total energy of the joint: kinetic, spring and gravity (potential `gc sin q_l`).
@@ -242,7 +262,8 @@ impl FiveBar {
     fn physical<T: Real>(&self, x: &[T; 8], u: &SVector<f64, 2>) -> [T; 12] {
         let [j1, j2] = &self.joints;
         let [ql1, ql2, qm1, qm2, dql1, dql2, dqm1, dqm2] = *x;
-        let (a1, a2) = (j1.link_acceleration(ql1, qm1), j2.link_acceleration(ql2, qm2));
+        let (l1, l2) = (LinkAngle::new(ql1), LinkAngle::new(ql2));
+        let (a1, a2) = (j1.link_acceleration(&l1, qm1), j2.link_acceleration(&l2, qm2));
         let (am1, am2) = (j1.motor_acceleration(u[0], ql1, qm1, dqm1), j2.motor_acceleration(u[1], ql2, qm2, dqm2));
         [
             dql1,
@@ -253,10 +274,10 @@ impl FiveBar {
             a2,
             am1,
             am2,
-            j1.link_jerk(ql1, dql1, dqm1),
-            j2.link_jerk(ql2, dql2, dqm2),
-            j1.link_snap(ql1, dql1, a1, am1),
-            j2.link_snap(ql2, dql2, a2, am2),
+            j1.link_jerk(&l1, dql1, dqm1),
+            j2.link_jerk(&l2, dql2, dqm2),
+            j1.link_snap(&l1, dql1, a1, am1),
+            j2.link_snap(&l2, dql2, a2, am2),
         ]
     }
 
