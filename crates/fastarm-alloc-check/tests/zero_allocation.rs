@@ -66,7 +66,7 @@ fn measurements() -> Vec<SVector<f64, 4>> {
 }
 
 /// One filter's allocations: step `k` predicts over one sample period, updates with
-/// measurement `k + 1` and computes the 12 output moments.
+/// measurement `k + 1` and computes the 12 output moments and the output mean.
 fn filter_allocations<F, M, const NX: usize>(mut filter: F, model: &M) -> Allocations
 where
     F: Filter<NX, 2, 4>,
@@ -80,7 +80,8 @@ where
         filter.predict(model, &u, paper::SAMPLE_PERIOD).unwrap();
         let report = filter.update(model, &z[k + 1]).unwrap();
         let outputs = filter.output_moments(model, &u).unwrap();
-        checksum += report.normalised_innovation_squared + outputs.mean[10];
+        let mean = filter.output_mean::<M, 12>(model, &u).unwrap();
+        checksum += report.normalised_innovation_squared + outputs.mean[10] + mean[11];
     });
     assert!(std::hint::black_box(checksum).is_finite());
     counted
