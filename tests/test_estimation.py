@@ -101,12 +101,19 @@ def test_missing_measurements_skip_their_update(scenario):
         ({"R": -np.eye(4)}, fastarm.InputError, "R"),
         ({"Q": np.ones(12) * np.inf}, fastarm.InputError, "Q"),
         ({"P0": np.ones((12, 12)) - 2 * np.eye(12)}, fastarm.InputError, "P0"),
+        ({"R": np.eye(4) * (1 + 1j)}, fastarm.InputError, "R must be real numbers, found complex"),
+        ({"u": np.array([2, 5 + 0j])}, fastarm.InputError, "u must be real numbers, found complex"),
     ],
 )
 def test_bad_settings_raise_errors_that_name_them(scenario, kwargs, error, match):
     settings = {"filter": "ukf", "formulation": "paper", "t": scenario.t, "z": scenario.measurements, **kwargs}
     with pytest.raises(error, match=match):
         estimate("fivebar", **settings)
+
+
+def test_complex_measurements_are_an_input_error_not_a_cast(scenario):
+    with pytest.raises(fastarm.InputError, match="z must be real numbers, found complex"):
+        estimate("fivebar", "ekf", "paper", t=scenario.t, z=scenario.measurements.astype(complex))
 
 
 def test_non_increasing_time_is_an_input_error(scenario):

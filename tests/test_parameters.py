@@ -47,3 +47,17 @@ def test_bad_parameters_raise_parameter_errors(tmp_path, kwargs, text, match):
 def test_missing_parameter_file_is_a_data_error(tmp_path):
     with pytest.raises(fastarm.DataError, match="cannot read parameter file"):
         fivebar.parameters(tmp_path / "nope.toml")
+
+
+def test_parameter_file_errors_name_the_file(tmp_path):
+    path = tmp_path / "robot.toml"
+    path.write_text("K1 = -3\n")
+    with pytest.raises(fastarm.ParameterError, match=r"robot\.toml: .*'K1' = -3"):
+        fivebar.parameters(path)
+    with pytest.raises(fastarm.ParameterError, match=r"robot\.toml \(with the overrides K2\): .*'K1' = -3"):
+        fivebar.parameters(path, K2=150)
+    with pytest.raises(fastarm.ParameterError, match=r"^fivebar parameter 'K1' = -3"):
+        fivebar.parameters({"K1": -3.0})
+    with pytest.raises(fastarm.ParameterError, match=r"par2\.toml: .*unknown par2 parameter 'arm'"):
+        (tmp_path / "par2.toml").write_text("arm = 0.4\n")
+        fastarm.par2.parameters(tmp_path / "par2.toml")

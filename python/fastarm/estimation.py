@@ -164,6 +164,8 @@ def _choice(name: str, value, allowed) -> None:
 
 
 def _array(name: str, value, ndim: int | None = None, shape: tuple | None = None) -> np.ndarray:
+    if np.iscomplexobj(value):
+        raise InputError(f"{name} must be real numbers, found complex values (pass value.real if that is meant)")
     try:
         array = np.ascontiguousarray(value, dtype=np.float64)
     except (TypeError, ValueError):

@@ -7,7 +7,7 @@ import os
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
-from .errors import DataError
+from .errors import DataError, ParameterError
 
 __all__ = ["ParameterSource", "resolve_parameters"]
 
@@ -23,7 +23,8 @@ def resolve_parameters(
 ) -> dict[str, float]:
     """Defaults, then ``source``, then ``overrides``, validated by the core function ``core``
     (e.g. ``fastarm._core.fivebar_parameters``). Raises :class:`fastarm.DataError` for an
-    unreadable file and :class:`fastarm.ParameterError` for a bad parameter."""
+    unreadable file and :class:`fastarm.ParameterError` for a bad parameter, whose message
+    starts with the file's path when a file was given."""
     toml_text = None
     merged: dict[str, float] = {}
     if isinstance(source, Mapping):
@@ -34,4 +35,10 @@ def resolve_parameters(
         except (OSError, UnicodeDecodeError) as error:
             raise DataError(f"{source}: cannot read parameter file ({error})") from None
     merged.update(overrides)
-    return core(toml_text, merged)
+    try:
+        return core(toml_text, merged)
+    except ParameterError as error:
+        if toml_text is None:
+            raise
+        with_overrides = f" (with the overrides {', '.join(sorted(overrides))})" if overrides else ""
+        raise ParameterError(f"{os.fspath(source)}{with_overrides}: {error}") from None
