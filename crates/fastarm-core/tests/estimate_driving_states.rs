@@ -7,7 +7,7 @@
 use fastarm_core::estimate::fivebar::{
     PaperAugmentedUnscentedKalmanFilter, PaperExtendedKalmanFilter, PaperUnscentedKalmanFilter, paper_settings,
 };
-use fastarm_core::estimate::{Estimate, Filter, UnscentedScaling};
+use fastarm_core::estimate::{Filter, UnscentedScaling};
 use fastarm_core::integrate::ReferenceIntegrator;
 use fastarm_core::models::fivebar::{FiveBarConsistent, FiveBarPaper};
 use fastarm_core::scalar::Real;
