@@ -183,10 +183,9 @@ class _FastPaperModel:
         values = x[:8].tolist()
         for i in range(2):
             d, gc, k, j, b = self.joints[i]
-            ql, qm, dql, dqm = values[i], values[2 + i], values[4 + i], values[6 + i]
+            ql, qm, dql = values[i], values[2 + i], values[4 + i]
             cos, sin = math.cos(ql), math.sin(ql)
             a = (-(cos * gc) - (ql - qm) * k) / d
-            am = (-(dqm * b) - (qm - ql) * k + float(u[i])) / j
             a_ql, a_qm = (sin * gc - k) / d, k / d
             am_ql, am_qm, am_dqm = k / j, -k / j, -b / j
             q, m, v, w = i, 2 + i, 4 + i, 6 + i
@@ -535,24 +534,13 @@ def add_command(commands) -> None:
     parser.set_defaults(run=_run_command)
 
 
-def _integer_option(name: str, text: str) -> int:
-    try:
-        return int(text)
-    except ValueError:
-        raise InputError(f"--{name} {text!r}: expected an integer") from None
-
-
 def _run_command(args) -> int:
-    from pathlib import Path
+    from .cli import integer_option
+    from .io.atomic import atomic_output, check_folder
 
-    from .errors import DataError
-    from .io.atomic import atomic_output
-
-    folder = Path(args.json).parent
-    if not (folder if str(folder) else Path(".")).is_dir():
-        raise DataError(f"{args.json}: cannot write, folder '{folder}' does not exist")
+    check_folder(args.json)
     peers = [] if args.peers.strip() == "none" else [p.strip() for p in args.peers.split(",") if p.strip()]
-    result = run(repeats=_integer_option("repeats", args.repeats), steps=_integer_option("steps", args.steps),
+    result = run(repeats=integer_option("repeats", args.repeats), steps=integer_option("steps", args.steps),
                  peers=peers, log=lambda line: print(line, file=sys.stderr, flush=True))
     with atomic_output(args.json) as stream:
         json.dump(result, stream, indent=2)

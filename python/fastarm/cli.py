@@ -19,10 +19,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.run(args)
-    except FastarmError as error:
-        print(f"fastarm: error: {error}", file=sys.stderr)
-        return 2
-    except OSError as error:
+    except (FastarmError, OSError) as error:
         print(f"fastarm: error: {error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
@@ -65,6 +62,15 @@ def _assignment(text: str) -> tuple[str, float]:
         return name.strip(), float(value)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected NAME=NUMBER, got {text!r}") from None
+
+
+def integer_option(name: str, text: str) -> int:
+    """The integer value ``text`` of the option ``--name``; raises :class:`fastarm.InputError` if
+    it is not one (so that the command, not argparse, reports it, as for the other settings)."""
+    try:
+        return int(text)
+    except ValueError:
+        raise InputError(f"--{name} {text!r}: expected an integer") from None
 
 
 def _resolved_parameters(args) -> dict[str, float]:

@@ -300,31 +300,22 @@ def add_command(commands) -> None:
     parser.set_defaults(run=_run_command)
 
 
-def _integer_option(name: str, text: str) -> int:
-    try:
-        return int(text)
-    except ValueError:
-        raise InputError(f"--{name} {text!r}: expected an integer") from None
-
-
 def _list_option(text: str) -> list[str]:
     return [item.strip() for item in text.split(",") if item.strip()]
 
 
 def _run_command(args) -> int:
-    from pathlib import Path
+    from .cli import integer_option
+    from .io.atomic import atomic_output, check_folder
 
-    from .errors import DataError
-    from .io.atomic import atomic_output
-
-    if args.json and not (Path(args.json).parent or Path(".")).is_dir():
-        raise DataError(f"{args.json}: cannot write, folder '{Path(args.json).parent}' does not exist")
+    if args.json:
+        check_folder(args.json)
     result = run(
         args.model,
-        runs=_integer_option("runs", args.runs),
+        runs=integer_option("runs", args.runs),
         filters=_list_option(args.filter),
         formulations=_list_option(args.formulation),
-        seed=_integer_option("seed", args.seed),
+        seed=integer_option("seed", args.seed),
     )
     print(result.table())
     if args.json:

@@ -80,7 +80,7 @@ where
         filter.predict(model, &u, paper::SAMPLE_PERIOD).unwrap();
         let report = filter.update(model, &z[k + 1]).unwrap();
         let outputs = filter.output_moments(model, &u).unwrap();
-        let mean = filter.output_mean::<M, 12>(model, &u).unwrap();
+        let (mean, _) = filter.output_mean::<M, 12>(model, &u).unwrap();
         checksum += report.normalised_innovation_squared + outputs.mean[10] + mean[11];
     });
     assert!(std::hint::black_box(checksum).is_finite());

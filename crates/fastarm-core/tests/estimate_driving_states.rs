@@ -2,7 +2,8 @@
 //! 12-state five-bar (8 driving states) filtered as it is and wrapped as a model that declares
 //! all 12 states driving gives bit-identical estimates, covariances and reports over the paper
 //! scenario, for the EKF (Jacobian over 8 directions) and both UKFs (sigma points that moved only
-//! x9..x12 reuse the centre's RK4 increment).
+//! x9..x12 reuse the centre's RK4 increment); and the shortcut does skip work: a UKF time update
+//! integrates 17 sigma points, not 25 or 57.
 
 use fastarm_core::estimate::fivebar::{
     PaperAugmentedUnscentedKalmanFilter, PaperExtendedKalmanFilter, PaperUnscentedKalmanFilter, paper_settings,
@@ -16,6 +17,7 @@ use fastarm_core::sim::sensors::GaussianNoise;
 use fastarm_core::sim::simulate::simulate;
 use fastarm_core::{Model, Quantity};
 use nalgebra::{SMatrix, SVector};
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// The paper model, declaring (truthfully but uselessly) that its dynamics read all 12 states.
 struct AllDriving(FiveBarPaper);
@@ -33,6 +35,52 @@ impl Model<12, 2, 4> for AllDriving {
     fn measure<T: Real>(&self, x: &SVector<T, 12>) -> SVector<T, 4> {
         self.0.measure(x)
     }
+}
+
+/// The paper model counting its evaluations of the dynamics.
+#[derive(Default)]
+struct Counting {
+    model: FiveBarPaper,
+    evaluations: AtomicUsize,
+}
+
+impl Model<12, 2, 4> for Counting {
+    const NAME: &'static str = "fivebar-paper-counting";
+    const STATES: [Quantity; 12] = FiveBarPaper::STATES;
+    const INPUTS: [Quantity; 2] = FiveBarPaper::INPUTS;
+    const MEASUREMENTS: [Quantity; 4] = FiveBarPaper::MEASUREMENTS;
+    const DRIVING_STATES: usize = 8;
+
+    fn dynamics<T: Real>(&self, x: &SVector<T, 12>, u: &SVector<f64, 2>) -> SVector<T, 12> {
+        self.evaluations.fetch_add(1, Ordering::Relaxed);
+        self.model.dynamics(x, u)
+    }
+
+    fn measure<T: Real>(&self, x: &SVector<T, 12>) -> SVector<T, 4> {
+        self.model.measure(x)
+    }
+}
+
+/// RK4 integrations in one time update of `filter`, after 20 steps of the paper scenario.
+fn integrations_per_prediction<F: Filter<12, 2, 4>>(mut filter: F) -> usize {
+    let model = Counting::default();
+    let (measurements, input) = paper_log();
+    for z in &measurements[..20] {
+        filter.predict(&model, &input, paper::SAMPLE_PERIOD).unwrap();
+        filter.update(&model, z).unwrap();
+    }
+    model.evaluations.store(0, Ordering::Relaxed);
+    filter.predict(&model, &input, paper::SAMPLE_PERIOD).unwrap();
+    model.evaluations.load(Ordering::Relaxed) / 4
+}
+
+#[test]
+fn ukfs_integrate_only_the_points_that_moved_a_driving_state() {
+    // The centre and 2 x 8 points from the columns of the lower-triangular √P that reach x1..x8.
+    let additive = PaperUnscentedKalmanFilter::new(paper_settings(), UnscentedScaling::PAPER).unwrap();
+    assert_eq!(integrations_per_prediction(additive), 17);
+    let augmented = PaperAugmentedUnscentedKalmanFilter::new(paper_settings(), UnscentedScaling::PAPER).unwrap();
+    assert_eq!(integrations_per_prediction(augmented), 17);
 }
 
 /// Measurements of the paper scenario, seed 1, and the constant input.

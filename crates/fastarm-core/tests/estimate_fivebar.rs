@@ -206,8 +206,9 @@ fn assert_output_mean_is_the_moments_mean<F: Filter<8, 2, 4>>(mut filter: F) {
     let s = scenario(1);
     let _: FilterRun<8, 4, 12> = run_filter(&mut filter, &model, &s.times, &s.measurements, &s.inputs).unwrap();
     let u = SVector::from(paper::INPUT);
-    let mean = filter.output_mean::<FiveBarConsistent, 12>(&model, &u).unwrap();
-    assert_eq!(mean, filter.output_moments::<FiveBarConsistent, 12>(&model, &u).unwrap().mean);
+    let (mean, repair) = filter.output_mean::<FiveBarConsistent, 12>(&model, &u).unwrap();
+    let moments = filter.output_moments::<FiveBarConsistent, 12>(&model, &u).unwrap();
+    assert_eq!((mean, repair), (moments.mean, moments.repair));
 }
 
 #[test]

@@ -86,6 +86,13 @@ pub fn overridden<P: ParameterSet>(py: Python<'_>, base: &P, overrides: Option<&
     with_overrides(base, pairs.iter().map(|(n, v)| (n.as_str(), *v))).py(py)
 }
 
+/// `[(name, unit, description, default), ...]` for every parameter of the set, in
+/// documentation order.
+pub fn parameter_table<P: ParameterSet>() -> Vec<(&'static str, &'static str, &'static str, f64)> {
+    let defaults = P::default();
+    P::PARAMETERS.iter().map(|p| (p.name, p.unit, p.description, defaults.get(p.name).unwrap_or(f64::NAN))).collect()
+}
+
 /// A parameter set as a `{name: value}` dict, in documentation order.
 pub fn parameters_dict<'py, P: ParameterSet>(py: Python<'py>, parameters: &P) -> PyResult<Bound<'py, PyDict>> {
     let dict = PyDict::new(py);

@@ -2,7 +2,6 @@
 
 use fastarm_core::integrate::ReferenceIntegrator;
 use fastarm_core::models::fivebar::{FiveBar, FiveBarConsistent, FiveBarPaper, FiveBarParameters};
-use fastarm_core::parameters::ParameterSet;
 use fastarm_core::sim::sensors::GaussianNoise;
 use fastarm_core::sim::simulate::simulate;
 use fastarm_core::{Error, Model};
@@ -11,7 +10,7 @@ use numpy::{PyArray1, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::convert::{matrix, parameters, parameters_dict, rows, to_array1, to_array2, vector};
+use crate::convert::{matrix, parameter_table, parameters, parameters_dict, rows, to_array1, to_array2, vector};
 use crate::errors::IntoPyResult;
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -54,11 +53,7 @@ fn robot(py: Python<'_>, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Five
 /// `[(name, unit, description, default), ...]` for every five-bar parameter.
 #[pyfunction]
 fn fivebar_parameter_table() -> Vec<(&'static str, &'static str, &'static str, f64)> {
-    let defaults = FiveBarParameters::default();
-    FiveBarParameters::PARAMETERS
-        .iter()
-        .map(|p| (p.name, p.unit, p.description, defaults.get(p.name).unwrap_or(f64::NAN)))
-        .collect()
+    parameter_table::<FiveBarParameters>()
 }
 
 /// The full, validated parameter dict: defaults, then the TOML text, then the overrides.

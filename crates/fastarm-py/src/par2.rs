@@ -1,14 +1,13 @@
 //! PAR2 parallel robot: parameters, geometry for drawing, and the pick-and-place reference.
 
 use fastarm_core::models::par2::Par2Parameters;
-use fastarm_core::parameters::ParameterSet;
 use fastarm_core::trajectory::cycle::{CycleSettings, PickAndPlaceCycle};
 use nalgebra::SVector;
 use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::convert::{parameters, parameters_dict};
+use crate::convert::{parameter_table, parameters, parameters_dict};
 use crate::errors::IntoPyResult;
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -23,11 +22,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
 /// `[(name, unit, description, default), ...]` for every PAR2 parameter.
 #[pyfunction]
 fn par2_parameter_table() -> Vec<(&'static str, &'static str, &'static str, f64)> {
-    let defaults = Par2Parameters::default();
-    Par2Parameters::PARAMETERS
-        .iter()
-        .map(|p| (p.name, p.unit, p.description, defaults.get(p.name).unwrap_or(f64::NAN)))
-        .collect()
+    parameter_table::<Par2Parameters>()
 }
 
 /// The full, validated parameter dict: defaults, then the TOML text, then the overrides.

@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -11,9 +10,9 @@ import numpy as np
 
 from .. import fivebar
 from ..estimation import FILTERS, FORMULATIONS, EstimationResult, estimate
-from ..io.atomic import atomic_output
 from ..plots import plot_estimates
 from ..progress import progress
+from . import write_metrics_and_report
 
 __all__ = ["FIGURES", "RMSE_AFTER", "FiveBarReproduction", "run", "write"]
 
@@ -131,10 +130,7 @@ def write(reproduction: FiveBarReproduction, output_dir: Path) -> dict:
     for stem, quantity, title in FIGURES:
         plot_estimates(reproduction.simulation, reproduction.runs, quantity, title, output_dir / f"fivebar_{stem}.png")
     result = metrics(reproduction)
-    with atomic_output(output_dir / "metrics.json") as stream:
-        json.dump(result, stream, indent=2)
-    with atomic_output(output_dir / "report.md") as stream:
-        stream.write(report_markdown(result, prefix=""))
+    write_metrics_and_report(output_dir, result, report_markdown(result, prefix=""))
     return result
 
 

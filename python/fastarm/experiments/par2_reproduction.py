@@ -4,14 +4,13 @@ plus the observer comparison and the γ / M_θ study behind the project's defaul
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
 from ..control import CONTROLLERS, PAPER_TABLE_III, VELOCITY_SOURCES, ClosedLoopResult, adaptation_study, closed_loop, improvement
-from ..io.atomic import atomic_output
 from ..plots import plot_par2_admissibility, plot_par2_errors, plot_par2_study, plot_par2_torques, plot_par2_tracking
 from ..progress import progress
+from . import write_metrics_and_report
 
 __all__ = ["Par2Reproduction", "run", "write", "report_markdown"]
 
@@ -86,10 +85,7 @@ def write(reproduction: Par2Reproduction, output_dir: Path) -> dict:
     plot_par2_admissibility(runs, output_dir / "par2_fig08_09_admissibility.png")
     plot_par2_study(reproduction.study, output_dir / "par2_study.png")
     result = metrics(reproduction)
-    with atomic_output(output_dir / "metrics.json") as stream:
-        json.dump(result, stream, indent=2)
-    with atomic_output(output_dir / "report.md") as stream:
-        stream.write(report_markdown(result, prefix=""))
+    write_metrics_and_report(output_dir, result, report_markdown(result, prefix=""))
     return result
 
 

@@ -14,13 +14,26 @@ from typing import IO
 
 from ..errors import DataError
 
-__all__ = ["atomic_output"]
+__all__ = ["atomic_output", "check_folder"]
 
 
 def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+def check_folder(path: str | os.PathLike[str]) -> Path:
+    """The folder ``path`` is to be written in; raises :class:`DataError` if it does not exist.
+
+    :func:`atomic_output` checks this itself; commands call it to fail before a long run.
+    """
+    folder = Path(path).parent
+    if not str(folder):
+        folder = Path(".")
+    if not folder.is_dir():
+        raise DataError(f"{path}: cannot write, folder '{folder}' does not exist")
+    return folder
 
 
 @contextlib.contextmanager
@@ -30,9 +43,7 @@ def atomic_output(path: str | os.PathLike[str], mode: str = "w") -> Iterator[IO]
     Raises :class:`DataError` if the folder does not exist or is not writable.
     """
     target = Path(path)
-    folder = target.parent if str(target.parent) else Path(".")
-    if not folder.is_dir():
-        raise DataError(f"{target}: cannot write, folder '{folder}' does not exist")
+    folder = check_folder(target)
     try:
         handle, temporary = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
     except OSError as error:

@@ -6,6 +6,7 @@ use num_dual::{DualSVec64, jacobian};
 
 use crate::error::Error;
 use crate::estimate::measurement::{GateMemory, MeasurementMask, UpdateReport, correction};
+use crate::estimate::repair::Repair;
 use crate::estimate::settings::{FilterSettings, ValidatedSettings};
 use crate::estimate::sigma_points::Moments;
 use crate::estimate::symmetric::{require_finite_and_symmetric, require_finite_vector, symmetrise};
@@ -181,11 +182,11 @@ impl<const NX: usize, const NU: usize, const NZ: usize> Filter<NX, NU, NZ> for E
         &self,
         model: &O,
         input: &SVector<f64, NU>,
-    ) -> Result<SVector<f64, NY>, Error> {
+    ) -> Result<(SVector<f64, NY>, Option<Repair>), Error> {
         require_finite_vector("input u", input)?;
         let mean = model.outputs(&self.state, input);
         check_finite_vector_result("EKF output mean", "output", &mean)?;
-        Ok(mean)
+        Ok((mean, None))
     }
 }
 

@@ -97,7 +97,8 @@ pub trait Filter<const NX: usize, const NU: usize, const NZ: usize>: Estimate<NX
     ) -> Result<Moments<NY>, Error>;
 
     /// The mean of [`Filter::output_moments`] without the covariance, for callers that need
-    /// only the estimate (the Monte Carlo RMSE): the same numbers, for less work.
+    /// only the estimate (the Monte Carlo RMSE): the same numbers, for less work; with it the
+    /// repair of the state covariance it needed, as in [`Moments::repair`].
     ///
     /// # Errors
     /// As [`Filter::output_moments`].
@@ -105,7 +106,7 @@ pub trait Filter<const NX: usize, const NU: usize, const NZ: usize>: Estimate<NX
         &self,
         model: &M,
         input: &SVector<f64, NU>,
-    ) -> Result<SVector<f64, NY>, Error>;
+    ) -> Result<(SVector<f64, NY>, Option<Repair>), Error>;
 }
 
 /// How often one kind of repair was made, and the largest of them.

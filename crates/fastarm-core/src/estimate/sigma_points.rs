@@ -16,6 +16,8 @@
 //! The centre weights vanish from the sums: only positive weights multiply outer products,
 //! so with β ≥ α² the computed covariance is positive semi-definite up to rounding.
 
+use std::ops::{AddAssign, SubAssign};
+
 use nalgebra::{SMatrix, SVector};
 
 use crate::error::Error;
@@ -100,14 +102,26 @@ pub fn draw<const L: usize, const S: usize>(
     weights: &SigmaWeights,
 ) -> SMatrix<f64, L, S> {
     const { assert!(S == 2 * L + 1, "an unscented transform of dimension L has S = 2L + 1 sigma points") };
-    let mut points = SMatrix::<f64, L, S>::zeros();
-    points.set_column(0, mean);
-    for i in 0..L {
-        let step = column(factor, i) * weights.spread;
-        points.set_column(1 + i, &(mean + step));
-        points.set_column(1 + L + i, &(mean - step));
-    }
+    let mut points = SMatrix::<f64, L, S>::from_fn(|i, _| mean[i]);
+    add_block::<L, S, L>(&mut points, factor, 0, weights.spread);
     points
+}
+
+/// Adds `factor`, the diagonal block of a sigma set's `√P` that starts at row and column
+/// `offset`, to the sigma points it moves `[E (4.1), (4.6)]`: `+ spread factor_i` to point
+/// `1 + offset + i` and `− spread factor_i` to point `1 + L + offset + i`, in the rows `points`
+/// holds (the augmented UKF keeps its state, process-noise and measurement-noise rows apart).
+pub(crate) fn add_block<const R: usize, const S: usize, const L: usize>(
+    points: &mut SMatrix<f64, R, S>,
+    factor: &SMatrix<f64, R, R>,
+    offset: usize,
+    spread: f64,
+) {
+    for i in 0..R {
+        let step = column(factor, i) * spread;
+        points.column_mut(1 + offset + i).add_assign(&step);
+        points.column_mut(1 + L + offset + i).sub_assign(&step);
+    }
 }
 
 /// Column `i` of `matrix`, copied from its contiguous storage (a view's `into_owned` walks a

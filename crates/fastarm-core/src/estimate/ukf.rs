@@ -15,15 +15,15 @@
 //! symmetrised when computed, and a failed factorisation goes to the [`RepairPolicy`] and is
 //! counted in [`Diagnostics`].
 
-use std::ops::{AddAssign, SubAssign};
-
 use nalgebra::{SMatrix, SVector};
 
 use crate::error::Error;
 use crate::estimate::measurement::{GateMemory, MeasurementMask, UpdateReport, correction};
 use crate::estimate::repair::{Repair, RepairPolicy, factorise};
 use crate::estimate::settings::{FilterSettings, ValidatedSettings};
-use crate::estimate::sigma_points::{CentredPoints, Moments, SigmaWeights, UnscentedScaling, column, draw, transform};
+use crate::estimate::sigma_points::{
+    CentredPoints, Moments, SigmaWeights, UnscentedScaling, add_block, column, draw, transform,
+};
 use crate::estimate::symmetric::{require_finite_and_symmetric, require_finite_vector, symmetrise};
 use crate::estimate::{
     Diagnostics, Estimate, Filter, check_finite_result, check_finite_vector_result, check_prediction_arguments,
@@ -109,13 +109,14 @@ fn output_mean_of<O, const NX: usize, const NU: usize, const NY: usize, const S:
     input: &SVector<f64, NU>,
     states: &SMatrix<f64, NX, S>,
     weights: &SigmaWeights,
-) -> Result<SVector<f64, NY>, Error>
+    repair: Option<Repair>,
+) -> Result<(SVector<f64, NY>, Option<Repair>), Error>
 where
     O: Outputs<NX, NU, NY>,
 {
     let mean = output_points(model, input, states, weights).mean();
     check_finite_vector_result("UKF output mean", "output", &mean)?;
-    Ok(mean)
+    Ok((mean, repair))
 }
 
 /// The measurement update shared by both forms: the innovation gate, then `[E (4.8)]`, from
@@ -351,11 +352,11 @@ impl<const NX: usize, const NU: usize, const NZ: usize, const S: usize> Filter<N
         &self,
         model: &O,
         input: &SVector<f64, NU>,
-    ) -> Result<SVector<f64, NY>, Error> {
+    ) -> Result<(SVector<f64, NY>, Option<Repair>), Error> {
         require_finite_vector("input u", input)?;
-        let (points, _) =
+        let (points, repair) =
             state_sigma_points::<NX, S>(&self.state, &self.covariance, &self.weights, &self.settings.settings.repair)?;
-        output_mean_of(model, input, &points, &self.weights)
+        output_mean_of(model, input, &points, &self.weights, repair)
     }
 }
 
@@ -450,22 +451,6 @@ impl<const NX: usize, const NZ: usize, const L: usize, const S: usize> Augmented
         let mut states = SMatrix::from_fn(|i, _| self.state[i]);
         add_block::<NX, S, L>(&mut states, &factorisation.lower(), 0, self.weights.spread);
         Ok((states, factorisation.repair))
-    }
-}
-
-/// Adds the block of `√P^a` that starts at row and column `offset`, `factor`, to the sigma
-/// points it moves `[E (4.6)]`: `+ spread factor_i` to point `1 + offset + i` and
-/// `− spread factor_i` to point `1 + L + offset + i`, in the rows `points` holds.
-fn add_block<const R: usize, const S: usize, const L: usize>(
-    points: &mut SMatrix<f64, R, S>,
-    factor: &SMatrix<f64, R, R>,
-    offset: usize,
-    spread: f64,
-) {
-    for i in 0..R {
-        let step = column(factor, i) * spread;
-        points.column_mut(1 + offset + i).add_assign(&step);
-        points.column_mut(1 + L + offset + i).sub_assign(&step);
     }
 }
 
@@ -592,10 +577,10 @@ impl<const NX: usize, const NU: usize, const NZ: usize, const L: usize, const S:
         &self,
         model: &O,
         input: &SVector<f64, NU>,
-    ) -> Result<SVector<f64, NY>, Error> {
+    ) -> Result<(SVector<f64, NY>, Option<Repair>), Error> {
         require_finite_vector("input u", input)?;
-        let (points, _) = self.state_points()?;
-        output_mean_of(model, input, &points, &self.weights)
+        let (points, repair) = self.state_points()?;
+        output_mean_of(model, input, &points, &self.weights, repair)
     }
 }
 

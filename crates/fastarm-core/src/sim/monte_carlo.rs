@@ -38,7 +38,7 @@ use crate::estimate::fivebar::{
     PaperAugmentedUnscentedKalmanFilter, PaperExtendedKalmanFilter, PaperUnscentedKalmanFilter, consistent_settings,
     paper_settings,
 };
-use crate::estimate::{Filter, UnscentedScaling};
+use crate::estimate::{Filter, RepairRecord, UnscentedScaling};
 use crate::integrate::ReferenceIntegrator;
 use crate::model::{Model, Outputs};
 use crate::models::fivebar::{FiveBar, FiveBarConsistent, FiveBarPaper};
@@ -311,7 +311,7 @@ pub struct CaseRun {
     pub nees_mean: f64,
     /// Fraction of the evaluated rows with NEES inside the 95 % interval of χ²(n).
     pub nees_inside: f64,
-    /// Covariance repairs the filter made.
+    /// Covariance repairs the filter made, and those its output estimates needed.
     pub repairs: u64,
 }
 
@@ -403,6 +403,7 @@ where
 {
     let mut squared_error = SVector::<f64, QUANTITIES>::zeros();
     let (mut nees_sum, mut inside) = (0.0, 0_usize);
+    let mut output_repairs = RepairRecord::default();
     for (k, measurement) in measurements.iter().enumerate() {
         let at_row = |error: Error| error.in_context(&format!("row {k} (t = {} s)", truth.times[k]));
         if k > 0 {
@@ -412,7 +413,8 @@ where
         if k < truth.first_evaluated {
             continue;
         }
-        let outputs = filter.output_mean(model, &truth.inputs[k]).map_err(at_row)?;
+        let (outputs, repair) = filter.output_mean(model, &truth.inputs[k]).map_err(at_row)?;
+        output_repairs.record(repair);
         squared_error += (outputs - truth.quantities[k]).map(|e| e * e);
         let error = true_state::<NX>(&truth.quantities[k]) - filter.state();
         let nees = normalised_error_squared(&error, filter.covariance()).map_err(at_row)?;
@@ -428,7 +430,7 @@ where
         rmse,
         nees_mean: nees_sum / rows,
         nees_inside: inside as f64 / rows,
-        repairs: filter.diagnostics().repairs(),
+        repairs: filter.diagnostics().repairs() + output_repairs.count,
     })
 }
 

@@ -96,20 +96,12 @@ impl Default for Par2Parameters {
         let reference = Self::spec_reference();
         let k = CALIBRATED_MASS_SCALE;
         Self {
-            gear_ratio: 21.0,
             rotor_inertia: k * reference.rotor_inertia,
             arm_mass: k * reference.arm_mass,
             forearm_mass: k * reference.forearm_mass,
             platform_mass: k * reference.platform_mass,
-            viscous_friction: 0.05,
             dry_friction: CALIBRATED_DRY_FRICTION,
-            friction_smoothing_velocity: 0.01,
-            torque_limit: 483.0,
-            gravity: 9.81,
-            half_base: DEFAULT_HALF_BASE,
-            arm_length: DEFAULT_ARM_LENGTH,
-            rod_length: DEFAULT_ROD_LENGTH,
-            singularity_margin: DEFAULT_SINGULARITY_MARGIN,
+            ..reference
         }
     }
 }
