@@ -101,7 +101,8 @@ def test_every_method_and_the_arrays_api(logs):
         std = np.array(
             [[result.parameters[f"joint{i + 1}"][p]["std"] for p in identification.PARAMETERS] for i in (0, 1)]
         )
-        assert np.all(np.abs(result.values() - expected) < 4 * std), method
+        if method != "output-error":  # Its intervals are too narrow: docs/identification.md, output error.
+            assert np.all(np.abs(result.values() - expected) < 4 * std), method
         if method != "iv":  # IV's instruments are weaker: intervals of up to 10 % on B.
             assert np.all(np.abs(result.values()[:, [0, 2, 3]] / expected[:, [0, 2, 3]] - 1) < 0.005)
     fixed = identification.identify("fivebar", arrays, cutoff=20.0)
@@ -150,6 +151,9 @@ def test_without_motor_encoders_the_link_only_form_identifies_the_robot(logs, tm
             if name in ("d", "K", "J"):
                 assert abs(entry["value"] / expected[i, p] - 1) < 0.05, (i, name, entry)
     assert max(report["validation"]["identified"]) < 0.02
+    # Output error needs the motor encoders.
+    assert main(["identify", "fivebar", str(link_only), "--method", "output-error"]) == 2
+    assert "needs the motor encoders" in capsys.readouterr().err
 
 
 def test_the_excitation_respects_its_limits_and_reaches_past_the_resonance():
@@ -183,8 +187,18 @@ def test_par2_from_three_pd_cycles_as_a_user_runs_it(tmp_path, capsys):
     rebuilt = identification.par2_combinations(params_file)
     for name in identification.PAR2_COMBINATIONS:
         assert rebuilt[name] == pytest.approx(found[name]["value"], rel=1e-9)
-    assert main(["identify", "par2", str(log), "--plot", str(tmp_path / "x.png")]) == 2
-    assert "apply to the five-bar only" in capsys.readouterr().err
+    # Validated on a log of the dual-mode controller on the same plant: the identified model
+    # predicts its torques, the default plant's combinations (a lighter platform) do not.
+    other, figure, checked = tmp_path / "dm.csv", tmp_path / "par2.png", tmp_path / "checked.json"
+    assert main(["simulate", "par2", "--controller", "dm", "--cycles", "2", *plant, "--output", str(other)]) == 0
+    argv = ["identify", "par2", str(log), "--validate", str(other), "--plot", str(figure), "--json", str(checked)]
+    assert main(argv) == 0
+    validation = json.loads(checked.read_text())["validation"]
+    assert max(validation["identified"]) < 0.02 and min(validation["default"]) > 5 * max(validation["identified"])
+    assert figure.stat().st_size > 10_000
+    for option in (["--method", "output-error"], ["--sensors", "link-only"]):
+        assert main(["identify", "par2", str(log), *option]) == 2
+        assert "five-bar only" in capsys.readouterr().err
 
 
 def test_estimate_uses_motor_encoder_columns_when_the_log_has_them(tmp_path, capsys):

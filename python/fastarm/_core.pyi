@@ -33,6 +33,7 @@ __all__ = [
     "fivebar_predict_torque",
     "par2_combinations",
     "par2_identify",
+    "par2_predict_torque",
     "identification_methods",
     "identification_sensor_sets",
     "filters",
@@ -147,6 +148,14 @@ def par2_identify(
     parameters: dict[str, float] | None = None,
 ) -> dict[str, Any]: ...
 def par2_combinations(parameters: dict[str, float] | None = None) -> dict[str, float]: ...
+def par2_predict_torque(
+    t: NDArray[np.float64],
+    angles: NDArray[np.float64],
+    torque: NDArray[np.float64],
+    values: NDArray[np.float64],
+    cutoff: float | None,
+    parameters: dict[str, float] | None = None,
+) -> dict[str, Any]: ...
 def fivebar_predict_torque(
     t: NDArray[np.float64],
     link: NDArray[np.float64],

@@ -787,7 +787,8 @@ def _add_identify(commands) -> None:
         "--method",
         choices=identification.METHODS,
         default=identification.DEFAULT_METHOD,
-        help="ls, wls (weighted per equation) or iv (instrumental variables) (default %(default)s)",
+        help="ls, wls (weighted per equation), iv (instrumental variables) or output-error (five-bar with motor "
+        "encoders: the weighted fit refined by simulating the model against the log) (default %(default)s)",
     )
     parser.add_argument(
         "--cutoff", type=float, metavar="HZ", help="derivative filter cut-off (default: the rule, from the data)"
@@ -807,10 +808,7 @@ def _add_identify(commands) -> None:
 
 
 def _identify(args) -> int:
-    import json
-
     from . import identification
-    from .io.atomic import atomic_output
 
     params = _resolved_parameters(args)
     if args.model == "par2":
@@ -834,6 +832,17 @@ def _identify(args) -> int:
                 f"whiteness p = {white:.3g}"
                 + (" (correlated residuals: the intervals are approximate)" if white < 0.01 else "")
             )
+    _identify_outputs(args, result, log, params)
+    return 0
+
+
+def _identify_outputs(args, result, log, params: dict[str, float]) -> None:
+    """--validate, --json, --output and --plot of `fastarm identify`, for either model."""
+    import json
+
+    from . import identification
+    from .io.atomic import atomic_output
+
     summary = result.json()
     if args.validate:
         check = identification.validate(result, args.validate, params=params, topic=args.topic, joints=args.joints)
@@ -856,10 +865,10 @@ def _identify(args) -> int:
         from .plots import plot_identification
 
         cutoff = result.filter["cutoff_hz"]
-        prediction = identification.predict_torque(log, {**result.params(), "g": params["g"]}, cutoff=cutoff)
-        plot_identification(result, prediction, fivebar.constants(params) | params, args.plot)
+        identified = result.model_params(params)
+        prediction = identification.predict_torque(log, identified, model=result.model, cutoff=cutoff)
+        plot_identification(result, prediction, identification.reference_values(result.model, params), args.plot)
         print(f"wrote {args.plot}")
-    return 0
 
 
 def _print_filter(result) -> None:
@@ -871,31 +880,20 @@ def _print_filter(result) -> None:
 
 
 def _identify_par2(args, params: dict[str, float]) -> int:
-    import json
-
     from . import identification
-    from .io.atomic import atomic_output
 
-    unused = [
-        name
-        for name in ("sensors", "plot", "validate", "topic", "joints", "motor_joints")
-        if getattr(args, name) is not None
-    ]
+    unused = [name for name in ("sensors", "topic", "joints", "motor_joints") if getattr(args, name) is not None]
     if unused:
         raise InputError(f"identify par2: --{', --'.join(unused)} apply to the five-bar only")
-    result = identification.identify("par2", args.log, method=args.method, cutoff=args.cutoff, params=params)
+    log = identification.read_par2_log(args.log)
+    result = identification.identify("par2", log, method=args.method, cutoff=args.cutoff, params=params)
+    result = dataclasses.replace(result, source=str(args.log))
     _print_filter(result)
     for name, entry in result.parameters.items():
         print(f"  {name} = {entry['value']:.6g} ± {1.96 * entry['std']:.2g} (95 %, {entry['rel_std_pct']:.2f} % 1σ)")
     named = result.params()
     print("  as parameters (M2 as given): " + ", ".join(f"{k} = {v:.6g}" for k, v in named.items()))
-    if args.json:
-        with atomic_output(args.json) as stream:
-            json.dump(result.json(), stream, indent=2)
-        print(f"wrote {args.json}")
-    if args.output:
-        identification.write_params(args.output, result)
-        print(f"wrote {args.output}")
+    _identify_outputs(args, result, log, params)
     return 0
 
 

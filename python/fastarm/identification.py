@@ -37,6 +37,7 @@ __all__ = [
     "read_fivebar_log",
     "par2_combinations",
     "read_par2_log",
+    "reference_values",
     "study",
     "validate",
     "write_params",
@@ -44,7 +45,8 @@ __all__ = [
 
 METHODS: tuple[str, ...] = tuple(_core.identification_methods())
 """``ls`` (ordinary least squares), ``wls`` (weighted per equation), ``iv`` (instrumental
-variables: the equations' regressors 3/f_c s earlier)."""
+variables: the equations' regressors 3/f_c s earlier), ``output-error`` (five-bar, two-encoder form only:
+the ``wls`` fit refined by simulating the joint model against the log, window by window)."""
 DEFAULT_METHOD = "wls"
 """The most accurate on closed-loop logs in the coverage study of docs/identification.md."""
 SENSOR_SETS: tuple[str, ...] = tuple(_core.identification_sensor_sets())
@@ -104,6 +106,16 @@ class Identification:
         if self.named is not None:
             return dict(self.named)
         return {_FILE_NAMES[p][i]: self.parameters[f"joint{i + 1}"][p]["value"] for p in PARAMETERS for i in range(2)}
+
+    def model_params(self, known: ParameterSource = None) -> dict[str, float]:
+        """The identified model's parameters: :meth:`params` with what the identification takes
+        as known from ``known`` (default: the paper's): the gravity g for the five-bar (whose
+        identified d and c stand in for the link data), every other parameter for PAR2."""
+        if self.model == "par2":
+            from . import par2
+
+            return {**par2.parameters(known), **self.params()}
+        return {**self.params(), "g": fivebar.parameters(known)["g"]}
 
     def json(self) -> dict[str, Any]:
         """A JSON-ready summary: the parameters, the residual RMS, condition number and
@@ -285,14 +297,22 @@ def read_par2_log(log: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray, 
     return table.t, np.ascontiguousarray(table.z[:, :2]), np.ascontiguousarray(table.z[:, 2:])
 
 
+def _par2_arrays(log: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    if isinstance(log, tuple) and len(log) != 3:
+        raise InputError("a PAR2 log as arrays is (t, angles, torque)")
+    t, angles, torque = log if isinstance(log, tuple) else read_par2_log(log)
+    return _contiguous(t), _contiguous(angles), _contiguous(torque)
+
+
+def _contiguous(a: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
 def _identify_par2(log: Any, method: str, cutoff: float | None, params: ParameterSource) -> Identification:
     from . import par2
 
     source = None if isinstance(log, tuple) else os.fspath(log)
-    if isinstance(log, tuple) and len(log) != 3:
-        raise InputError("a PAR2 log as arrays is (t, angles, torque)")
-    t, angles, torque = log if isinstance(log, tuple) else read_par2_log(log)
-    t, angles, torque = (np.ascontiguousarray(a, dtype=np.float64) for a in (t, angles, torque))
+    t, angles, torque = _par2_arrays(log)
     out = _core.par2_identify(t, angles, torque, method, cutoff, par2.parameters(params))
     parameters = {
         name: {
@@ -318,27 +338,43 @@ def _identify_par2(log: Any, method: str, cutoff: float | None, params: Paramete
 def _arrays(
     t: np.ndarray, link: np.ndarray, motor: np.ndarray | None, torque: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray]:
-    def contiguous(a: np.ndarray) -> np.ndarray:
-        return np.ascontiguousarray(a, dtype=np.float64)
-
-    return contiguous(t), contiguous(link), None if motor is None else contiguous(motor), contiguous(torque)
+    return _contiguous(t), _contiguous(link), None if motor is None else _contiguous(motor), _contiguous(torque)
 
 
 def predict_torque(
-    log: str | os.PathLike[str] | tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray],
+    log: str
+    | os.PathLike[str]
+    | tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray]
+    | tuple[np.ndarray, np.ndarray, np.ndarray],
     params: ParameterSource = None,
     *,
+    model: str = "fivebar",
     cutoff: float | None = None,
     topic: str | None = None,
     joints: Sequence[str] | None = None,
 ) -> dict[str, Any]:
     """The torques of a log as the model predicts them from its encoders with the parameters
-    ``params`` (as for :func:`fastarm.fivebar.parameters`; :meth:`Identification.params` gives an
-    identification's), both filtered as in the identification: the motor equation ``K (θ − q) +
-    J θ̈ + B θ̇`` when the log has motor angles, else the link-only form's equation in the link
-    angle. Returns ``t`` (half samples), ``measured`` and ``predicted`` (m, 2) and
-    ``normalised_rms_error`` per joint (RMS of the difference over the RMS of the torque)."""
-    t, link, motor, torque = log if isinstance(log, tuple) else read_fivebar_log(log, topic=topic, joints=joints)
+    ``params`` (as for :func:`fastarm.fivebar.parameters`, or :func:`fastarm.par2.parameters`
+    with ``model="par2"``; :meth:`Identification.params` gives an identification's), both
+    filtered as in the identification. Five-bar: the motor equation ``K (θ − q) + J θ̈ + B θ̇``
+    when the log has motor angles, else the link-only form's equation in the link angle; PAR2:
+    the inverse model in the combinations :data:`PAR2_COMBINATIONS`, NaN in both series where
+    the identification leaves an equation out (near a velocity reversal). Returns ``t`` (half
+    samples), ``measured`` and ``predicted`` (m, 2) and ``normalised_rms_error`` per joint (RMS
+    of the difference over the RMS of the torque)."""
+    if model == "par2":
+        from . import par2
+
+        t, angles, torque = _par2_arrays(log)
+        known = par2.parameters(params)
+        values = np.array([_core.par2_combinations(known)[name] for name in PAR2_COMBINATIONS])
+        return _core.par2_predict_torque(t, angles, torque, values, cutoff, known)
+    if model != "fivebar":
+        raise InputError(f"unknown model {model!r} for identification; known: fivebar, par2")
+    if isinstance(log, tuple) and len(log) != 4:
+        raise InputError("a five-bar log as arrays is (t, link, motor or None, torque)")
+    arrays: Any = log if isinstance(log, tuple) else read_fivebar_log(log, topic=topic, joints=joints)
+    t, link, motor, torque = arrays
     resolved = fivebar.parameters(params)
     constants = fivebar.constants(resolved)
     values = np.array(
@@ -350,6 +386,18 @@ def predict_torque(
     return _core.fivebar_predict_torque(*_arrays(t, link, motor, torque), values, cutoff, resolved["g"])
 
 
+def reference_values(model: str, params: ParameterSource = None) -> dict[str, Any]:
+    """What an identification of a log of the robot ``params`` (default: the paper's) should
+    find, nested as :attr:`Identification.parameters` but with the values alone: five-bar
+    ``{"joint1": {"d": d11, "c": c1, "K": K1, "J": J1, "B": B1}, "joint2": ...}``, PAR2
+    ``{"I": ..., "m_p": ..., ...}``."""
+    if model == "par2":
+        return par2_combinations(params)
+    resolved = fivebar.parameters(params)
+    given = fivebar.constants(resolved) | resolved
+    return {f"joint{i + 1}": {p: given[_FILE_NAMES[p][i]] for p in PARAMETERS} for i in range(2)}
+
+
 def validate(
     result: Identification,
     log: str | os.PathLike[str],
@@ -359,11 +407,12 @@ def validate(
     joints: Sequence[str] | None = None,
 ) -> dict[str, Any]:
     """Predict the torques of a second log with the identified model and with the parameters
-    ``params`` (default: the paper's), and return their normalised RMS errors per joint:
-    ``{"log", "identified": [e1, e2], "default": [e1, e2]}``."""
-    arrays = read_fivebar_log(log, topic=topic, joints=joints)
-    identified = predict_torque(arrays, {**result.params(), "g": fivebar.parameters(params)["g"]})
-    default = predict_torque(arrays, params)
+    ``params`` (default: the paper's; they also give what the identification takes as known),
+    and return their normalised RMS errors per joint: ``{"log", "identified": [e1, e2],
+    "default": [e1, e2]}``."""
+    arrays: Any = read_par2_log(log) if result.model == "par2" else read_fivebar_log(log, topic=topic, joints=joints)
+    identified = predict_torque(arrays, result.model_params(params), model=result.model)
+    default = predict_torque(arrays, params, model=result.model)
     return {
         "log": os.fspath(log),
         "identified": list(identified["normalised_rms_error"]),

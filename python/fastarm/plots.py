@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from typing import Any
 
 import matplotlib
 import numpy as np
@@ -374,31 +375,40 @@ def plot_fivebar_excitation(excitation, path) -> None:
 def plot_identification(result, prediction: dict, reference: dict, path) -> None:
     """An identification: the filtered measured torque against the torque the identified model
     predicts, per joint, and every parameter's 95 % interval in % of its value, with the value of
-    ``reference`` (the parameters given, by default the paper's) marked."""
-    figure, axes = plt.subplots(2, 2, figsize=(12, 8), constrained_layout=True)
+    ``reference`` (:func:`fastarm.identification.reference_values` of the parameters given, by
+    default the paper's) marked: per joint for the five-bar, once for PAR2's combinations."""
+    bottom: list[Any] = ["p", "p"] if result.model == "par2" else ["joint1", "joint2"]
+    figure, axes = plt.subplot_mosaic([["t1", "t2"], bottom], figsize=(12, 8), constrained_layout=True)
     for joint in range(2):
-        axis = axes[0, joint]
+        axis = axes[f"t{joint + 1}"]
         axis.plot(prediction["t"], prediction["measured"][:, joint], color="black", lw=1.2, label="measured")
         axis.plot(prediction["t"], prediction["predicted"][:, joint], lw=0.8, label="identified model")
         error = prediction["normalised_rms_error"][joint]
         axis.set_title(f"joint {joint + 1}: torque, normalised RMS error {100 * error:.2f} %")
         axis.set_xlabel("t [s]")
-        axis.set_ylabel("u [N m] (filtered)")
+        axis.set_ylabel("torque [N m] (filtered)")
         axis.legend(loc="upper right", fontsize=8)
         axis.grid(alpha=0.3)
-        entries = result.parameters[f"joint{joint + 1}"]
-        names = list(entries)
-        half_width = [1.96 * entries[n]["rel_std_pct"] for n in names]
-        table_names = {"d": f"d{joint + 1}{joint + 1}", "c": f"c{joint + 1}"}
-        given = [100 * (reference[table_names.get(n, f"{n}{joint + 1}")] / entries[n]["value"] - 1) for n in names]
-        axis = axes[1, joint]
-        positions = np.arange(len(names))
-        axis.errorbar(positions, np.zeros(len(names)), yerr=half_width, fmt="o", capsize=5, label="identified, 95 %")
-        axis.plot(positions, given, "x", color="C3", label="parameters given")
-        axis.set_xticks(positions, names)
-        axis.set_ylabel("% of the identified value")
-        axis.set_yscale("symlog", linthresh=0.1)
-        axis.legend(loc="upper right", fontsize=8)
-        axis.grid(alpha=0.3, which="both")
+    if result.model == "par2":
+        _plot_intervals(axes["p"], result.parameters, reference, "both joints' combinations")
+    else:
+        for name in bottom:
+            _plot_intervals(axes[name], result.parameters[name], reference[name], name.replace("joint", "joint "))
     figure.suptitle(f"Identification ({result.method}, {result.sensors}) of {result.source or 'a log'}")
     save_figure(figure, path)
+
+
+def _plot_intervals(axis, entries: dict, given: dict, title: str) -> None:
+    """Each parameter's 95 % interval in % of its identified value, and the given value."""
+    names = list(entries)
+    positions = np.arange(len(names))
+    half_width = [1.96 * entries[n]["rel_std_pct"] for n in names]
+    offsets = [100 * (given[n] / entries[n]["value"] - 1) for n in names]
+    axis.errorbar(positions, np.zeros(len(names)), yerr=half_width, fmt="o", capsize=5, label="identified, 95 %")
+    axis.plot(positions, offsets, "x", color="C3", label="parameters given")
+    axis.set_xticks(positions, names)
+    axis.set_title(title)
+    axis.set_ylabel("% of the identified value")
+    axis.set_yscale("symlog", linthresh=0.1)
+    axis.legend(loc="upper right", fontsize=8)
+    axis.grid(alpha=0.3, which="both")

@@ -84,6 +84,32 @@ fn the_link_only_form_meets_its_targets_with_honest_intervals() {
     meets_targets(&other_robot(), SensorSet::LinkOnly, [10.0, 5.0, 10.0, 10.0, 20.0]);
 }
 
+/// Output error is exact on exact data: on a log of 24-bit encoders without torque noise, the
+/// simulated model matches the log at the true parameters, and output error finds d, K and J
+/// within 0.01 %. (On noisy logs it is less accurate than the weighted fit, and its intervals are
+/// too narrow: the coverage table of docs/identification.md.) The link-only form refuses it.
+#[test]
+fn output_error_finds_the_parameters_of_an_exact_log() {
+    let plant = other_robot();
+    let mut exact = experiment(&plant);
+    exact.torque_noise = 0.0;
+    exact.settings.sensing = FiveBarSensing::Encoders { bits: 24, velocity_noise: None, motor_encoders: true };
+    let run = exact.run(&plant).unwrap();
+    let columns = log_columns(&run);
+    let log = FiveBarLog::of(&columns);
+    let truth = true_parameters(&plant);
+    let result = identify_fivebar(&log, &settings(Method::OutputError)).unwrap();
+    for (i, joint) in result.joints.iter().enumerate() {
+        for p in [0, 2, 3] {
+            let error = joint.values[p] / truth[i][p] - 1.0;
+            assert!(error.abs() < 1e-4, "joint {} parameter {p}: {error}", i + 1);
+        }
+    }
+    let link_only = IdentificationSettings { sensors: SensorSet::LinkOnly, ..settings(Method::OutputError) };
+    let error = identify_fivebar(&log, &link_only).unwrap_err().to_string();
+    assert!(error.contains("needs the motor encoders"), "{error}");
+}
+
 #[test]
 fn every_method_identifies_a_log_and_reports_its_health() {
     let plant = FiveBar::default();

@@ -5,9 +5,12 @@ use fastarm_core::identify::fivebar::{
     FiveBarLog, IdentificationSettings, LogColumns, PARAMETERS, SensorSet, identify_fivebar, predict_torque,
 };
 use fastarm_core::identify::least_squares::{LinearFit, Method};
-use fastarm_core::identify::par2::{PARAMETERS as PAR2_PARAMETERS, Par2Log, identify_par2, true_combinations};
+use fastarm_core::identify::par2::{
+    PARAMETERS as PAR2_PARAMETERS, Par2Log, identify_par2, predict_torque as par2_predict, true_combinations,
+};
+use fastarm_core::identify::prediction::TorquePrediction;
 use fastarm_core::models::par2::{Par2Parameters, Par2Plant};
-use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -21,6 +24,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(fivebar_predict_torque, m)?)?;
     m.add_function(wrap_pyfunction!(par2_identify, m)?)?;
     m.add_function(wrap_pyfunction!(par2_combinations, m)?)?;
+    m.add_function(wrap_pyfunction!(par2_predict_torque, m)?)?;
     Ok(())
 }
 
@@ -103,7 +107,47 @@ fn fivebar_predict_torque<'py>(
     let values = [std::array::from_fn(|j| values[0][j]), std::array::from_fn(|j| values[1][j])];
     let log = FiveBarLog::of(&owned);
     let prediction = py.detach(|| predict_torque(&log, &values, cutoff, gravity)).py(py)?;
-    let pair = |columns: &[Vec<f64>; 2]| -> PyResult<Bound<'py, PyArray2<f64>>> {
+    prediction_dict(py, prediction)
+}
+
+/// The torques PAR2's combinations `values` ((5,): `(I, m_p, A, f_v, f_d)`) predict on a log
+/// (`t` (n,), `angles`, `torque` (n, 2)) of a robot with the geometry and constants of
+/// `parameters`: `{t, measured (m, 2), predicted (m, 2), normalised_rms_error [2]}`, NaN where
+/// the identification leaves an equation out.
+#[pyfunction]
+#[pyo3(signature = (t, angles, torque, values, cutoff, parameters=None))]
+fn par2_predict_torque<'py>(
+    py: Python<'py>,
+    t: PyReadonlyArray1<'py, f64>,
+    angles: PyReadonlyArray2<'py, f64>,
+    torque: PyReadonlyArray2<'py, f64>,
+    values: PyReadonlyArray1<'py, f64>,
+    cutoff: Option<f64>,
+    parameters: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let known: Par2Parameters = crate::convert::parameters(py, None, parameters)?;
+    let plant = Par2Plant::new(known).py(py)?;
+    let given = values.as_slice()?;
+    let values: [f64; 5] = given
+        .try_into()
+        .map_err(|_| {
+            fastarm_core::Error::from(DataError::Input(format!(
+                "values must hold the 5 combinations {}, found {}",
+                PAR2_PARAMETERS.join(", "),
+                given.len()
+            )))
+        })
+        .py(py)?;
+    let (time, angles, torque) =
+        (t.as_array().to_vec(), columns(py, "angles", &angles)?, columns(py, "torque", &torque)?);
+    let log = Par2Log { time: &time, angles: [&angles[0], &angles[1]], torque: [&torque[0], &torque[1]] };
+    let prediction = py.detach(|| par2_predict(&log, &plant, &values, cutoff)).py(py)?;
+    prediction_dict(py, prediction)
+}
+
+/// A torque prediction as `{t, measured (m, 2), predicted (m, 2), normalised_rms_error}`.
+fn prediction_dict(py: Python<'_>, prediction: TorquePrediction) -> PyResult<Bound<'_, PyDict>> {
+    let pair = |columns: &[Vec<f64>; 2]| {
         let flat: Vec<f64> = columns[0].iter().zip(&columns[1]).flat_map(|(a, b)| [*a, *b]).collect();
         PyArray1::from_vec(py, flat).reshape([columns[0].len(), 2])
     };

@@ -67,7 +67,7 @@ def run() -> Reproduction:
             logs.append((result.t, z[:, 0:2], z[:, 2:4], result.torque))
         example = identification.identify("fivebar", logs[0], params=params)
         examples[name] = example
-        fitted = {**example.params(), "g": params["g"]}
+        fitted = example.model_params(params)
         identified = identification.predict_torque(logs[1], fitted)
         default = identification.predict_torque(logs[1], None)
         validations[name] = {
@@ -136,13 +136,8 @@ def write(reproduction: Reproduction, output_dir: Path) -> dict[str, Any]:
             result["cutoff_hz"][robot][sensors] = records[0]["cutoff_hz"]
     for robot, example in reproduction.examples.items():
         result["example"][robot] = example.json()
-        reference = fivebar.parameters(ROBOTS[robot])
-        plot_identification(
-            example,
-            reproduction.predictions[robot],
-            fivebar.constants(reference) | reference,
-            output_dir / f"{robot}.png",
-        )
+        reference = identification.reference_values("fivebar", ROBOTS[robot])
+        plot_identification(example, reproduction.predictions[robot], reference, output_dir / f"{robot}.png")
     plot_fivebar_excitation(fivebar_control.excitation(), output_dir / "excitation.png")
     write_metrics_and_report(output_dir, result, report_markdown(result, prefix=""))
     return result

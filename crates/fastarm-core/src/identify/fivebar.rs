@@ -30,9 +30,10 @@
 use nalgebra::{DMatrix, DVector};
 
 use crate::error::{DataError, Error};
-use crate::identify::fivebar_link_only;
 use crate::identify::least_squares::{EquationBlock, LinearFit, Method, identify};
+use crate::identify::prediction::TorquePrediction;
 use crate::identify::sampling::Sampling;
+use crate::identify::{fivebar_link_only, fivebar_output_error};
 
 /// The identified parameters of one joint, in this order.
 pub const PARAMETERS: [&str; 5] = ["d", "c", "K", "J", "B"];
@@ -205,13 +206,30 @@ pub fn identify_fivebar(
     log: &FiveBarLog<'_>,
     settings: &IdentificationSettings,
 ) -> Result<FiveBarIdentification, Error> {
+    if (settings.method, settings.sensors) == (Method::OutputError, SensorSet::LinkOnly) {
+        return Err(DataError::Input(
+            "output-error identification needs the motor encoders (the two-encoder form): without them a window's \
+             motor state comes from filtered derivatives, which bias d, K and J by percents; use wls"
+                .into(),
+        )
+        .into());
+    }
     let equations = Equations::new(log, settings.cutoff, settings.sensors)?;
+    // Output error starts from the weighted fit.
+    let linear = match settings.method {
+        Method::OutputError => IdentificationSettings { method: Method::WeightedLeastSquares, ..*settings },
+        _ => *settings,
+    };
     let joint = |i: usize| -> Result<LinearFit, Error> {
-        let result = match settings.sensors {
+        let fit = match settings.sensors {
             SensorSet::TwoEncoder => equations
                 .joint(i, settings.gravity)
-                .and_then(|blocks| identify(&blocks, &PARAMETERS, settings.method, equations.sampling.instrument_lag)),
-            SensorSet::LinkOnly => fivebar_link_only::joint(&equations, i, settings),
+                .and_then(|blocks| identify(&blocks, &PARAMETERS, linear.method, equations.sampling.instrument_lag)),
+            SensorSet::LinkOnly => fivebar_link_only::joint(&equations, i, &linear),
+        };
+        let result = match settings.method {
+            Method::OutputError => fit.and_then(|f| fivebar_output_error::refine(&equations, i, &f, settings.gravity)),
+            _ => fit,
         };
         result.map_err(|e| e.in_context(&format!("joint {}", i + 1)))
     };
@@ -224,21 +242,6 @@ pub fn identify_fivebar(
         method: settings.method,
         sensors: settings.sensors,
     })
-}
-
-/// The torques of a log, filtered, and as the model predicts them from its encoders with given
-/// parameters, at the equations' half samples: the motor equation from the link and motor
-/// angles, or, without motor angles, the link-only form's equation from the link angles.
-#[derive(Debug, Clone, PartialEq)]
-pub struct TorquePrediction {
-    /// The half-sample times `t_k + T/2` (s).
-    pub time: Vec<f64>,
-    /// The filtered logged torque per joint (N m).
-    pub measured: [Vec<f64>; 2],
-    /// `K (θ − q)‾ + J θ̈ + B θ̇` per joint (N m).
-    pub predicted: [Vec<f64>; 2],
-    /// RMS(predicted − measured) / RMS(measured) per joint.
-    pub normalised_rms_error: [f64; 2],
 }
 
 /// The torques `values` (`(d, c, K, J, B)` per joint) predict on `log`, through the filter of
@@ -258,7 +261,6 @@ pub fn predict_torque(
     let time = equations.sampling.kept.iter().map(|&k| 0.5 * (log.time[k] + log.time[k + 1])).collect();
     let mut measured: [Vec<f64>; 2] = Default::default();
     let mut predicted: [Vec<f64>; 2] = Default::default();
-    let mut normalised_rms_error = [0.0; 2];
     for i in 0..2 {
         let p = DVector::from_row_slice(&values[i]);
         let (regressor, observation) = match log.motor {
@@ -274,10 +276,8 @@ pub fn predict_torque(
         };
         predicted[i] = regressor.iter().copied().collect();
         measured[i] = observation.iter().copied().collect();
-        let error: f64 = predicted[i].iter().zip(&measured[i]).map(|(a, b)| (a - b).powi(2)).sum();
-        normalised_rms_error[i] = (error / observation.norm_squared()).sqrt();
     }
-    Ok(TorquePrediction { time, measured, predicted, normalised_rms_error })
+    Ok(TorquePrediction::new(time, measured, predicted))
 }
 
 /// The link and motor equations of one joint at the samples `kept` (module documentation).

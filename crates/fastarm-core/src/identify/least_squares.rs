@@ -33,18 +33,25 @@ pub enum Method {
     WeightedLeastSquares,
     /// Instrumental variables on the weighted system, instruments some rows earlier.
     InstrumentalVariables,
+    /// Not linear: the five-bar's weighted fit refined by simulating the model against the log
+    /// ([`crate::identify::fivebar_output_error`]).
+    OutputError,
 }
 
 impl Method {
+    /// The linear methods, which [`identify`] runs.
+    pub const LINEAR: [Method; 3] = [Self::LeastSquares, Self::WeightedLeastSquares, Self::InstrumentalVariables];
     /// Every method, in documentation order.
-    pub const ALL: [Method; 3] = [Self::LeastSquares, Self::WeightedLeastSquares, Self::InstrumentalVariables];
+    pub const ALL: [Method; 4] =
+        [Self::LeastSquares, Self::WeightedLeastSquares, Self::InstrumentalVariables, Self::OutputError];
 
-    /// The method's name: `ls`, `wls` or `iv`.
+    /// The method's name: `ls`, `wls`, `iv` or `output-error`.
     pub fn name(&self) -> &'static str {
         match self {
             Self::LeastSquares => "ls",
             Self::WeightedLeastSquares => "wls",
             Self::InstrumentalVariables => "iv",
+            Self::OutputError => "output-error",
         }
     }
 
@@ -126,8 +133,8 @@ impl LinearFit {
 /// [`Method::InstrumentalVariables`] are the rows `instrument_lag` (≥ 1) earlier.
 ///
 /// # Errors
-/// [`EstimationError::Input`] for blocks whose sizes disagree or fewer equations than
-/// parameters; [`EstimationError::Numerical`] naming the parameter the data cannot tell from the
+/// [`EstimationError::Input`] for blocks whose sizes disagree, fewer equations than
+/// parameters, or [`Method::OutputError`], which is not linear; [`EstimationError::Numerical`] naming the parameter the data cannot tell from the
 /// others (a regressor of condition number above 1e10) or a non-finite value.
 pub fn identify(
     blocks: &[EquationBlock],
@@ -154,6 +161,14 @@ pub fn identify(
         Method::LeastSquares => return Ok(fit),
         Method::WeightedLeastSquares => None,
         Method::InstrumentalVariables => Some(instrument_lag.max(1)),
+        Method::OutputError => {
+            return Err(EstimationError::Input(
+                "output-error is not a linear method: it refines the five-bar's weighted fit by simulation \
+                 (fastarm identify fivebar --method output-error)"
+                    .into(),
+            )
+            .into());
+        }
     };
     for _ in 0..REWEIGHTING_PASSES {
         fit = solve(blocks, &block_scales(blocks, &fit.values), columns, None)?;
@@ -351,7 +366,7 @@ mod tests {
     #[test]
     fn intervals_cover_the_truth_at_their_level() {
         let truth = [2.0, -1.0, 0.5];
-        for method in Method::ALL {
+        for method in Method::LINEAR {
             let mut covered = 0;
             let mut width = 0.0;
             for seed in 0..400 {

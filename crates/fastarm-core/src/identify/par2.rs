@@ -26,8 +26,9 @@
 
 use nalgebra::{DMatrix, DVector, SVector};
 
-use crate::error::{Error, ParameterError};
+use crate::error::{Error, EstimationError, ParameterError};
 use crate::identify::least_squares::{EquationBlock, LinearFit, Method, identify};
+use crate::identify::prediction::TorquePrediction;
 use crate::identify::sampling::Sampling;
 use crate::models::par2::{Par2Parameters, Par2Plant};
 use crate::parameters::ParameterSet;
@@ -116,10 +117,14 @@ pub fn identify_par2(
     method: Method,
     cutoff: Option<f64>,
 ) -> Result<Par2Identification, Error> {
-    let angles = [("q1", log.angles[0]), ("q2", log.angles[1])];
-    let signals = [angles[0], angles[1], ("tau1", log.torque[0]), ("tau2", log.torque[1])];
-    let sampling = Sampling::new(log.time, &signals, &angles, cutoff, 2, FILTER_ORDER)?;
-    let blocks = equations(log, plant, &sampling)?;
+    if method == Method::OutputError {
+        return Err(EstimationError::Input(
+            "PAR2: output-error identification is offered for the five-bar only; use ls, wls or iv".into(),
+        )
+        .into());
+    }
+    let sampling = sampling(log, cutoff)?;
+    let Equations { blocks, .. } = equations(log, plant, &sampling)?;
     let fit = identify(&blocks, &PARAMETERS, method, sampling.instrument_lag)?;
     Ok(Par2Identification {
         fit,
@@ -131,11 +136,54 @@ pub fn identify_par2(
     })
 }
 
+/// The torques the combinations `values` (`(I, m_p, A, f_v, f_d)`) predict on `log` of a robot
+/// with the geometry and known constants of `plant`, through the filter of cut-off `cutoff`
+/// (`None`: the data's rule), at every kept sample; NaN where the identification leaves the
+/// equation out (near a velocity reversal).
+///
+/// # Errors
+/// As [`identify_par2`]'s log and workspace errors.
+pub fn predict_torque(
+    log: &Par2Log<'_>,
+    plant: &Par2Plant,
+    values: &[f64; 5],
+    cutoff: Option<f64>,
+) -> Result<TorquePrediction, Error> {
+    let sampling = sampling(log, cutoff)?;
+    let equations = equations(log, plant, &sampling)?;
+    let p = DVector::from_row_slice(values);
+    let series = |i: usize, column: &DVector<f64>| {
+        let mut s = vec![f64::NAN; sampling.kept.len()];
+        for (row, &position) in equations.positions[i].iter().enumerate() {
+            s[position] = column[row];
+        }
+        s
+    };
+    let blocks = &equations.blocks;
+    let time = sampling.kept.iter().map(|&k| 0.5 * (log.time[k] + log.time[k + 1])).collect();
+    let measured = [0, 1].map(|i| series(i, &blocks[i].observation));
+    let predicted = [0, 1].map(|i| series(i, &(&blocks[i].regressor * &p)));
+    Ok(TorquePrediction::new(time, measured, predicted))
+}
+
+/// The log's checks, filter and kept samples (the rule's cut-off unless `cutoff` is given).
+fn sampling(log: &Par2Log<'_>, cutoff: Option<f64>) -> Result<Sampling, Error> {
+    let angles = [("q1", log.angles[0]), ("q2", log.angles[1])];
+    let signals = [angles[0], angles[1], ("tau1", log.torque[0]), ("tau2", log.torque[1])];
+    Sampling::new(log.time, &signals, &angles, cutoff, 2, FILTER_ORDER)
+}
+
+/// Both joints' equations and, per row, the position of its sample among the kept ones.
+struct Equations {
+    blocks: [EquationBlock; 2],
+    positions: [Vec<usize>; 2],
+}
+
 /// Both joints' equations at the kept samples (module documentation), but those within
 /// `2 / f_c` of a reversal of the joint's velocity: there the filter smooths the dry friction's
 /// jump in the torque, while `tanh(q̇ / v_s)` of the filtered velocity stays a sharp step, and
 /// the two no longer agree.
-fn equations(log: &Par2Log<'_>, plant: &Par2Plant, sampling: &Sampling) -> Result<[EquationBlock; 2], Error> {
+fn equations(log: &Par2Log<'_>, plant: &Par2Plant, sampling: &Sampling) -> Result<Equations, Error> {
     let q = log.angles.map(|a| sampling.filter.zero_phase(a));
     let tau = log.torque.map(|t| sampling.filter.zero_phase(t));
     let t = sampling.period;
@@ -149,7 +197,8 @@ fn equations(log: &Par2Log<'_>, plant: &Par2Plant, sampling: &Sampling) -> Resul
     let constants = plant.constants();
     let mut rows: [Vec<[f64; 5]>; 2] = Default::default();
     let mut torques: [Vec<f64>; 2] = Default::default();
-    for &k in &sampling.kept {
+    let mut positions: [Vec<usize>; 2] = Default::default();
+    for (position, &k) in sampling.kept.iter().enumerate() {
         let middle = SVector::from([0, 1].map(|i| 0.5 * (q[i][k] + q[i][k + 1])));
         let velocity = SVector::from([0, 1].map(|i| (q[i][k + 1] - q[i][k]) / t));
         let acceleration = (central(k + 1) - central(k)) / t;
@@ -173,6 +222,7 @@ fn equations(log: &Par2Log<'_>, plant: &Par2Plant, sampling: &Sampling) -> Resul
                 (velocity[i] / constants.friction_smoothing_velocity).tanh(),
             ]);
             torques[i].push(tau[i][k]);
+            positions[i].push(position);
         }
     }
     let block = |name: &'static str, i: usize| EquationBlock {
@@ -180,5 +230,5 @@ fn equations(log: &Par2Log<'_>, plant: &Par2Plant, sampling: &Sampling) -> Resul
         regressor: DMatrix::from_fn(rows[i].len(), 5, |r, j| rows[i][r][j]),
         observation: DVector::from_vec(torques[i].clone()),
     };
-    Ok([block("joint 1", 0), block("joint 2", 1)])
+    Ok(Equations { blocks: [block("joint 1", 0), block("joint 2", 1)], positions })
 }
