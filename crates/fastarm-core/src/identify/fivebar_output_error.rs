@@ -51,8 +51,9 @@ struct JointLog<'a> {
 ///
 /// # Errors
 /// [`EstimationError::Input`] for a log without motor angles or too short for five windows;
-/// [`EstimationError::Numerical`] when no step lowers the cost or the simulation leaves finite
-/// numbers (naming the joint's parameters at that point); the errors of [`identify`].
+/// [`EstimationError::Numerical`] when Gauss–Newton does not converge in 50 steps or the
+/// simulation leaves finite numbers (naming the joint's parameters at that point); the errors
+/// of [`identify`]. A point where no step lowers the cost any more is the minimum.
 pub(crate) fn refine(equations: &Equations<'_>, i: usize, start: &LinearFit, gravity: f64) -> Result<LinearFit, Error> {
     let log = equations.log;
     let motor = log.motor.ok_or_else(|| {
