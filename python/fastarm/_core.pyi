@@ -190,6 +190,7 @@ def estimate(
     initialisation: str,
     gate: float | None = None,
     parameters: dict[str, float] | None = None,
+    smooth: bool = False,
 ) -> _Estimate: ...
 
 # Five-bar Monte Carlo -------------------------------------------------------------------------

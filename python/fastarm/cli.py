@@ -241,6 +241,12 @@ def _add_estimate(commands) -> None:
         help="reject a measurement component whose ν²/S exceeds CHI2 "
         "(1 degree of freedom; 25 = 5 standard deviations); default: no gate",
     )
+    parser.add_argument(
+        "--smooth",
+        action="store_true",
+        help="after the forward pass, run the Rauch-Tung-Striebel smoother back over the log: every estimate then "
+        "uses the whole log, past and future rows (same columns; nis stays the forward pass's)",
+    )
     _parameter_options(parser)
     parser.set_defaults(run=_estimate)
 
@@ -280,6 +286,7 @@ def _estimate(args) -> int:
         repair=args.repair,
         gate=args.gate,
         params=_resolved_parameters(args),
+        smooth=args.smooth,
     )
     header = ["t"]
     columns = [result.t]
@@ -289,7 +296,8 @@ def _estimate(args) -> int:
     write_log(args.output, [*header, "nis"], np.column_stack([*columns, result.nis]))
     d = result.diagnostics
     print(
-        f"wrote {args.output} ({len(result.t)} rows; {args.filter}, {formulation} formulation; "
+        f"wrote {args.output} ({len(result.t)} rows; {args.filter}{' smoothed' if args.smooth else ''}, "
+        f"{formulation} formulation; "
         f"covariance repairs {d['repairs']}, skipped updates {d['skipped_updates']}, "
         f"rejected outliers {d['rejected_components']})"
         + (f"; {log.reordered} messages reordered by header stamp" if log.reordered else "")

@@ -108,8 +108,9 @@ def estimate(
     repair: str = "jitter",
     gate: float | None = None,
     params: fivebar.ParameterSource = None,
+    smooth: bool = False,
 ) -> EstimationResult:
-    """Run a filter over a measurement log.
+    """Run a filter over a measurement log (and, with ``smooth``, the smoother back over it).
 
     Parameters
     ----------
@@ -135,6 +136,10 @@ def estimate(
         (counted in ``diagnostics["rejected_components"]``). 25 rejects beyond 5 standard
         deviations. Default: no gate.
     params: five-bar parameters, as for :func:`fastarm.fivebar.parameters`.
+    smooth: after the forward pass, the Rauch–Tung–Striebel smoother back over the log (the
+        EKF's with its exact Jacobians, the unscented RTS smoother for the UKFs): every
+        estimate and standard deviation is then given the whole log, past and future rows;
+        ``innovation`` and ``nis`` stay the forward pass's. See docs/estimation.md, smoothing.
     """
     if model not in ROBOTS:
         raise InputError(f"unknown model {model!r}; known models: {', '.join(ROBOTS)}")
@@ -157,6 +162,7 @@ def estimate(
         "repair": repair,
         "gate": None if gate is None else float(gate),
         "parameters": fivebar.parameters(params),
+        "smooth": bool(smooth),
     }
     out = _core.estimate(
         filter,
@@ -175,6 +181,7 @@ def estimate(
         initialisation=init,
         gate=settings["gate"],
         parameters=settings["parameters"],
+        smooth=settings["smooth"],
     )
     settings.update(out["settings"])
     return EstimationResult(

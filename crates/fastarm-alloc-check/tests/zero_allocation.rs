@@ -234,3 +234,22 @@ fn the_fivebar_control_loop_does_not_allocate() {
         }
     }
 }
+
+/// The smoother's backward step on the paper model's 12 states, from an EKF's forward pass:
+/// fixed-size all through (the batch keeps the rows; each step allocates nothing).
+#[test]
+fn smoother_backward_step_does_not_allocate() {
+    use fastarm_core::estimate::Estimate;
+    use fastarm_core::estimate::smoother::{Gaussian, backward_step};
+    let model = FiveBarPaper::default();
+    let mut filter = PaperExtendedKalmanFilter::new(paper_settings()).unwrap();
+    let filtered = Gaussian { state: *filter.state(), covariance: *filter.covariance() };
+    filter.predict(&model, &SVector::from(paper::INPUT), paper::SAMPLE_PERIOD).unwrap();
+    let predicted = Gaussian { state: *filter.state(), covariance: *filter.covariance() };
+    let cross = *filter.smoothing_cross_covariance();
+    let mut next = predicted;
+    let allocations = allocations_over_steps(|_| {
+        next = backward_step(&filtered, &predicted, &cross, &next).unwrap();
+    });
+    assert_no_allocation("RTS backward step, 12 states", allocations);
+}

@@ -3,7 +3,7 @@
 //! polynomials below, its Jacobian is Φ, and the unscented transform of a linear map is exact.
 
 use fastarm_core::error::{DataError, EstimationError};
-use fastarm_core::estimate::run::{Log, run};
+use fastarm_core::estimate::run::{Log, run, run_smoothed};
 use fastarm_core::estimate::{
     AdditiveUnscentedKalmanFilter, Estimate, Estimator, ExtendedKalmanFilter, Filter, FilterSettings, Initialisation,
     OnlineEstimator, UnscentedKalmanFilter, UnscentedScaling,
@@ -75,6 +75,16 @@ impl Outputs<4, 1, 3> for Linear {
     }
 }
 
+/// `(Φ, Γ)` of the RK4 map over `dt`: `x⁺ = Φ x + Γ u`.
+fn transition(dt: f64) -> (SMatrix<f64, 4, 4>, SVector<f64, 4>) {
+    let ha = a() * dt;
+    let i = SMatrix::<f64, 4, 4>::identity();
+    let ha2 = ha * ha;
+    let ha3 = ha2 * ha;
+    let phi = i + ha + ha2 / 2.0 + ha3 / 6.0 + ha3 * ha / 24.0;
+    (phi, (i + ha / 2.0 + ha2 / 6.0 + ha3 / 24.0) * b() * dt)
+}
+
 /// Closed-form Kalman filter on the reduced measurement.
 #[derive(Clone)]
 struct KalmanFilter {
@@ -92,12 +102,7 @@ struct KalmanUpdate {
 
 impl KalmanFilter {
     fn predict(&mut self, u: f64, dt: f64) {
-        let ha = a() * dt;
-        let i = SMatrix::<f64, 4, 4>::identity();
-        let ha2 = ha * ha;
-        let ha3 = ha2 * ha;
-        let phi = i + ha + ha2 / 2.0 + ha3 / 6.0 + ha3 * ha / 24.0;
-        let gamma = (i + ha / 2.0 + ha2 / 6.0 + ha3 / 24.0) * b() * dt;
+        let (phi, gamma) = transition(dt);
         self.x = phi * self.x + gamma * u;
         self.p = phi * self.p * phi.transpose() + self.q;
     }
@@ -282,10 +287,33 @@ fn augmented_filter_updates_without_a_preceding_prediction() {
     assert!(largest_difference(filter.covariance(), &reference.p) <= TOLERANCE);
 }
 
-#[test]
-fn runner_follows_the_row_convention() {
-    let times = [0.0, 0.02, 0.05, 0.06, 0.11, 0.13];
-    let inputs: Vec<SVector<f64, 1>> = [1.0, 0.5, -1.0, 0.0, 2.0, 7.0].iter().map(|&u| vector![u]).collect();
+/// A Gaussian estimate per row.
+type Estimates = Vec<(SVector<f64, 4>, SMatrix<f64, 4, 4>)>;
+
+/// The closed-form Kalman filter over rows with the engine's convention: per row the filtered
+/// estimate, and per row after the first the prediction into it.
+fn closed_form_pass(
+    times: &[f64],
+    inputs: &[SVector<f64, 1>],
+    measurements: &[SVector<f64, 2>],
+) -> (Estimates, Estimates) {
+    let mut reference = reference();
+    let (mut filtered, mut predicted) = (Vec::new(), Vec::new());
+    for k in 0..times.len() {
+        if k > 0 {
+            reference.predict(inputs[k - 1][0], times[k] - times[k - 1]);
+            predicted.push((reference.x, reference.p));
+        }
+        reference.update(&measurements[k]);
+        filtered.push((reference.x, reference.p));
+    }
+    (filtered, predicted)
+}
+
+/// A log of uneven rows: row 2 misses z2, row 3 both.
+fn log_rows() -> ([f64; 7], Vec<SVector<f64, 1>>, Vec<SVector<f64, 2>>) {
+    let times = [0.0, 0.02, 0.05, 0.06, 0.11, 0.13, 0.2];
+    let inputs = [1.0, 0.5, -1.0, 0.0, 2.0, 7.0, 0.0].iter().map(|&u| vector![u]).collect();
     let nan = f64::NAN;
     let measurements = vec![
         vector![0.30, 0.11],
@@ -294,16 +322,15 @@ fn runner_follows_the_row_convention() {
         vector![nan, nan],
         vector![0.35, 0.15],
         vector![0.25, 0.1],
+        vector![0.2, 0.3],
     ];
-    let mut reference = reference();
-    let mut expected_states = Vec::new();
-    for k in 0..times.len() {
-        if k > 0 {
-            reference.predict(inputs[k - 1][0], times[k] - times[k - 1]);
-        }
-        reference.update(&measurements[k]);
-        expected_states.push((reference.x, reference.p));
-    }
+    (times, inputs, measurements)
+}
+
+#[test]
+fn runner_follows_the_row_convention() {
+    let (times, inputs, measurements) = log_rows();
+    let (expected_states, _) = closed_form_pass(&times, &inputs, &measurements);
     fn check<F: Filter<4, 1, 2> + Clone + Send + Sync + 'static>(
         filter: F,
         times: &[f64],
@@ -328,16 +355,125 @@ fn runner_follows_the_row_convention() {
         let run = run(&mut estimator, &Log { times, measurements: &z, inputs: &u }).unwrap();
         assert_eq!(run.rows, times.len());
         assert_eq!(&run.states[run.states.len() - 4..], last_state.as_slice());
-        assert_eq!(run.rows_used, vec![2, 2, 1, 0, 2, 2]);
+        assert_eq!(run.rows_used, vec![2, 2, 1, 0, 2, 2, 2]);
         assert!(run.innovations[6..8].iter().all(|v| v.is_nan()) && run.innovations[5].is_nan());
         assert_eq!(run.diagnostics.skipped_updates, 1);
-        assert_eq!(run.diagnostics.predictions, 5);
+        assert_eq!(run.diagnostics.predictions, 6);
     }
     check(ExtendedKalmanFilter::new(settings()).unwrap(), &times, &measurements, &inputs, &expected_states);
     let ukf = AdditiveUnscentedKalmanFilter::<4, 2, 9>::new(settings(), UnscentedScaling::PAPER).unwrap();
     check(ukf, &times, &measurements, &inputs, &expected_states);
     let augmented = UnscentedKalmanFilter::<4, 2, 10, 21>::new(settings(), UnscentedScaling::PAPER).unwrap();
     check(augmented, &times, &measurements, &inputs, &expected_states);
+}
+
+/// The smoothed means as the batch least-squares solution of the whole linear-Gaussian problem:
+/// the prior on x₀, each transition `x_k − Φ x_{k−1} − Γ u` with weight Q⁻¹, each available
+/// measurement with weight R⁻¹ (of its rows); the covariance is the inverse of the normal
+/// matrix. Independent of any recursion.
+fn batch_least_squares(
+    times: &[f64],
+    measurements: &[SVector<f64, 2>],
+    inputs: &[SVector<f64, 1>],
+) -> Vec<(SVector<f64, 4>, SMatrix<f64, 4, 4>)> {
+    use nalgebra::{DMatrix, DVector};
+    let s = settings();
+    let n = times.len();
+    let mut normal = DMatrix::<f64>::zeros(4 * n, 4 * n);
+    let mut rhs = DVector::<f64>::zeros(4 * n);
+    let mut add = |blocks: &[(usize, SMatrix<f64, 4, 4>)], target: SVector<f64, 4>, weight: SMatrix<f64, 4, 4>| {
+        for &(i, a) in blocks {
+            for &(j, b) in blocks {
+                let mut view = normal.view_mut((4 * i, 4 * j), (4, 4));
+                view += a.transpose() * weight * b;
+            }
+            let mut view = rhs.rows_mut(4 * i, 4);
+            view += a.transpose() * weight * target;
+        }
+    };
+    let identity = SMatrix::<f64, 4, 4>::identity();
+    add(&[(0, identity)], s.initial_state, s.initial_covariance.try_inverse().unwrap());
+    let q_inverse = s.process_noise.try_inverse().unwrap();
+    for k in 1..n {
+        let (phi, gamma) = transition(times[k] - times[k - 1]);
+        add(&[(k, identity), (k - 1, -phi)], gamma * inputs[k - 1][0], q_inverse);
+    }
+    for (k, z) in measurements.iter().enumerate() {
+        let rows: Vec<usize> = (0..2).filter(|&i| !z[i].is_nan()).collect();
+        if rows.is_empty() {
+            continue;
+        }
+        let r = DMatrix::from_fn(rows.len(), rows.len(), |i, j| s.measurement_noise[(rows[i], rows[j])]);
+        let h_rows = DMatrix::from_fn(rows.len(), 4, |i, j| h()[(rows[i], j)]);
+        let weight = h_rows.transpose() * r.try_inverse().unwrap();
+        let z_rows = DVector::from_fn(rows.len(), |i, _| z[rows[i]]);
+        let mut view = normal.view_mut((4 * k, 4 * k), (4, 4));
+        view += &weight * &h_rows;
+        let mut view = rhs.rows_mut(4 * k, 4);
+        view += &weight * z_rows;
+    }
+    let covariance = normal.try_inverse().unwrap();
+    let mean = &covariance * rhs;
+    (0..n)
+        .map(|k| {
+            let x = SVector::from_fn(|i, _| mean[4 * k + i]);
+            (x, SMatrix::from_fn(|i, j| covariance[(4 * k + i, 4 * k + j)]))
+        })
+        .collect()
+}
+
+/// On the linear model every filter's smoother equals the closed-form Rauch–Tung–Striebel
+/// recursion over the closed-form Kalman filter and the batch least-squares solution, to 1e-9,
+/// with a row missing a component and a row missing both; no smoothed variance exceeds the
+/// filtered one.
+#[test]
+fn every_filter_smooths_to_the_closed_form_and_the_batch_solution() {
+    let (times, inputs, measurements) = log_rows();
+    // Closed-form RTS over the closed-form KF.
+    let (filtered, predicted) = closed_form_pass(&times, &inputs, &measurements);
+    let mut expected = filtered.clone();
+    for k in (0..times.len() - 1).rev() {
+        let (phi, _) = transition(times[k + 1] - times[k]);
+        let (x, p) = filtered[k];
+        let (x_pred, p_pred) = predicted[k];
+        let gain = p * phi.transpose() * p_pred.try_inverse().unwrap();
+        expected[k] =
+            (x + gain * (expected[k + 1].0 - x_pred), p + gain * (expected[k + 1].1 - p_pred) * gain.transpose());
+    }
+    let batch = batch_least_squares(&times, &measurements, &inputs);
+    for k in 0..times.len() {
+        assert!(largest_difference(&expected[k].0, &batch[k].0) <= TOLERANCE, "row {k}: RTS against batch");
+        assert!(largest_difference(&expected[k].1, &batch[k].1) <= TOLERANCE, "row {k}: RTS against batch");
+    }
+    fn check<F: Filter<4, 1, 2> + Clone + Send + Sync + 'static>(
+        filter: F,
+        times: &[f64],
+        measurements: &[SVector<f64, 2>],
+        inputs: &[SVector<f64, 1>],
+        expected: &[(SVector<f64, 4>, SMatrix<f64, 4, 4>)],
+        filtered: &[(SVector<f64, 4>, SMatrix<f64, 4, 4>)],
+    ) {
+        let mut estimator = Estimator::<F, Linear, 4, 1, 2, 3>::new(Linear, filter, Initialisation::AsGiven);
+        let (z, u) = (flat(measurements), flat(inputs));
+        let run = run_smoothed(&mut estimator, &Log { times, measurements: &z, inputs: &u }).unwrap();
+        for (k, (x, p)) in expected.iter().enumerate() {
+            let state = SVector::<f64, 4>::from_column_slice(&run.states[4 * k..4 * k + 4]);
+            assert!(largest_difference(&state, x) <= TOLERANCE, "row {k}: {state} against {x}");
+            let std = SVector::<f64, 4>::from_column_slice(&run.state_standard_deviations[4 * k..4 * k + 4]);
+            assert!(largest_difference(&std, &p.diagonal().map(f64::sqrt)) <= 1e-8, "row {k}");
+            assert!(std.iter().zip(filtered[k].1.diagonal().iter()).all(|(s, v)| *s <= v.sqrt() + 1e-12), "row {k}");
+            let y = SVector::<f64, 3>::from_column_slice(&run.output_means[3 * k..3 * k + 3]);
+            assert!(largest_difference(&y, &(c() * x)) <= TOLERANCE, "row {k}");
+        }
+        assert_eq!(run.rows_used, vec![2, 2, 1, 0, 2, 2, 2], "the forward pass's bookkeeping stays");
+        assert!(estimator.smoothed().is_err(), "the recording ends with the run");
+    }
+    let (t, m, i, e, f) = (&times, &measurements, &inputs, &expected, &filtered);
+    check(ExtendedKalmanFilter::new(settings()).unwrap(), t, m, i, e, f);
+    for scaling in SCALINGS {
+        check(AdditiveUnscentedKalmanFilter::<4, 2, 9>::new(settings(), scaling).unwrap(), t, m, i, e, f);
+        check(UnscentedKalmanFilter::<4, 2, 10, 21>::new(settings(), scaling).unwrap(), t, m, i, e, f);
+    }
 }
 
 fn flat<const N: usize>(rows: &[SVector<f64, N>]) -> Vec<f64> {

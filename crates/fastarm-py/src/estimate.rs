@@ -2,7 +2,7 @@
 //! initialisations), one estimator built by it and run over a log, packed as numpy arrays.
 
 use fastarm_core::estimate::registry::FORMULATIONS;
-use fastarm_core::estimate::run::{EstimationRun, Log, run};
+use fastarm_core::estimate::run::{EstimationRun, Log, run, run_smoothed};
 use fastarm_core::estimate::{
     EstimationModel, EstimatorSpec, FilterKind, Initialisation, InnovationGate, RepairPolicy, UnscentedScaling,
 };
@@ -50,12 +50,13 @@ fn initialisations() -> Vec<&'static str> {
 }
 
 /// Runs `filter` on the five-bar `formulation` over the log `(t, z, u)`. `x0`, `p0`, `q`, `r`
-/// replace the paper's (`None`: keep it); covariances are full matrices. Returns the per-row
+/// replace the paper's (`None`: keep it); covariances are full matrices; `smooth` adds the
+/// Rauch–Tung–Striebel backward pass (states and outputs then smoothed). Returns the per-row
 /// arrays, the diagnostics and the settings the filter ran with.
 #[pyfunction]
 #[pyo3(signature = (
     filter, formulation, t, z, u, *, x0=None, p0=None, q=None, r=None, alpha, beta, kappa, repair, initialisation,
-    gate=None, parameters=None
+    gate=None, parameters=None, smooth=false
 ))]
 #[allow(clippy::too_many_arguments)]
 fn estimate<'py>(
@@ -76,6 +77,7 @@ fn estimate<'py>(
     initialisation: &str,
     gate: Option<f64>,
     parameters: Option<&Bound<'py, PyDict>>,
+    smooth: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let p: FiveBarParameters = crate::convert::parameters(py, None, parameters)?;
     let robot = fastarm_core::models::fivebar::FiveBar::new(p).py(py)?;
@@ -96,7 +98,8 @@ fn estimate<'py>(
     let mut estimator = model.build(&spec).py(py)?;
     let (times, measurements, inputs) = (t.as_array().to_vec(), flat(&z), flat(&u));
     let log = Log { times: &times, measurements: &measurements, inputs: &inputs };
-    let result = py.detach(|| run(&mut *estimator, &log)).py(py)?;
+    let pass = if smooth { run_smoothed } else { run };
+    let result = py.detach(|| pass(&mut *estimator, &log)).py(py)?;
     let settings = estimator.settings();
     let dims = estimator.dimensions();
     let packed = pack(py, &result, dims.states, dims.outputs, dims.measurements)?;

@@ -25,6 +25,7 @@ pub struct ExtendedKalmanFilter<const NX: usize, const NZ: usize> {
     covariance: SMatrix<f64, NX, NX>,
     diagnostics: Diagnostics,
     gate_memory: GateMemory<NZ>,
+    cross: SMatrix<f64, NX, NX>,
 }
 
 impl<const NX: usize, const NZ: usize> ExtendedKalmanFilter<NX, NZ> {
@@ -42,6 +43,7 @@ impl<const NX: usize, const NZ: usize> ExtendedKalmanFilter<NX, NZ> {
             settings,
             diagnostics: Diagnostics::default(),
             gate_memory: GateMemory::default(),
+            cross: SMatrix::zeros(),
         })
     }
 }
@@ -74,6 +76,8 @@ impl<const NX: usize, const NU: usize, const NZ: usize> Filter<NX, NU, NZ> for E
         let covariance =
             symmetrise(&(transition * self.covariance * transition.transpose() + self.settings.settings.process_noise));
         check_finite_result("EKF prediction", &state, &covariance)?;
+        // Cov(x_{k−1}, A x_{k−1} + w) = P Aᵀ, for the smoother.
+        self.cross = self.covariance * transition.transpose();
         self.state = state;
         self.covariance = covariance;
         self.diagnostics.predictions += 1;
@@ -200,6 +204,10 @@ impl<const NX: usize, const NZ: usize> Estimate<NX> for ExtendedKalmanFilter<NX,
 
     fn diagnostics(&self) -> &Diagnostics {
         &self.diagnostics
+    }
+
+    fn smoothing_cross_covariance(&self) -> &SMatrix<f64, NX, NX> {
+        &self.cross
     }
 
     fn set_estimate(&mut self, state: &SVector<f64, NX>, covariance: &SMatrix<f64, NX, NX>) -> Result<(), Error> {

@@ -14,6 +14,7 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::error::{Error, EstimationError};
+use crate::estimate::smoother::{ForwardRow, Gaussian, smooth};
 use crate::estimate::{Diagnostics, Filter, Moments, Repair, RepairRecord, UpdateReport};
 use crate::model::{Model, Outputs, Quantity};
 use crate::sim::closed_loop::StateSource;
@@ -76,6 +77,14 @@ pub struct Estimator<F, M, const NX: usize, const NU: usize, const NZ: usize, co
     initial: F,
     initialisation: Initialisation,
     last: Option<Row<NU, NZ>>,
+    history: Option<History<NX, NU>>,
+}
+
+/// The forward pass kept for the smoother: per row its estimates and its input.
+#[derive(Debug, Clone, Default)]
+struct History<const NX: usize, const NU: usize> {
+    rows: Vec<ForwardRow<NX>>,
+    inputs: Vec<SVector<f64, NU>>,
 }
 
 impl<F, M, const NX: usize, const NU: usize, const NZ: usize, const NY: usize> Estimator<F, M, NX, NU, NZ, NY>
@@ -85,7 +94,7 @@ where
 {
     /// An engine before its first row: `filter` at `(x̂₀, P₀)`.
     pub fn new(model: M, filter: F, initialisation: Initialisation) -> Self {
-        Self { model, initial: filter.clone(), filter, initialisation, last: None }
+        Self { model, initial: filter.clone(), filter, initialisation, last: None, history: None }
     }
 
     /// Processes one row at `time` (s): `measurement` (NaN = missing component) and `input`
@@ -103,8 +112,13 @@ where
         check_row::<M, NX, NU, NZ>(time, input, self.last.as_ref().map(|row| row.time))?;
         // A copy, not an allocation: the filter is committed only if both halves succeed.
         let mut filter = self.filter.clone();
+        let mut prediction = None;
         match &self.last {
-            Some(last) => filter.predict(&self.model, &last.input, time - last.time)?,
+            Some(last) => {
+                filter.predict(&self.model, &last.input, time - last.time)?;
+                let predicted = Gaussian { state: *filter.state(), covariance: *filter.covariance() };
+                prediction = Some((predicted, *filter.smoothing_cross_covariance()));
+            }
             None if self.initialisation == Initialisation::FirstMeasurement => {
                 let state = initial_state_from_measurement::<M, NX, NU, NZ>(filter.state(), measurement);
                 let covariance = *filter.covariance();
@@ -113,6 +127,11 @@ where
             None => {}
         }
         let report = filter.update(&self.model, measurement)?;
+        if let Some(history) = self.history.as_mut() {
+            let filtered = Gaussian { state: *filter.state(), covariance: *filter.covariance() };
+            history.rows.push(ForwardRow { filtered, prediction });
+            history.inputs.push(*input);
+        }
         self.filter = filter;
         Ok(self.last.insert(Row { time, input: *input, report }))
     }
@@ -157,10 +176,32 @@ where
         }
     }
 
-    /// Back to the state just after [`Estimator::new`].
+    /// Back to the state just after [`Estimator::new`] (a recording goes on, emptied).
     pub fn reset(&mut self) {
         self.filter = self.initial.clone();
         self.last = None;
+        if let Some(history) = self.history.as_mut() {
+            *history = History::default();
+        }
+    }
+
+    /// Starts (`true`, from the next row on, emptying any earlier recording) or stops keeping
+    /// every row's estimates for [`Estimator::smoothed`]. Recording allocates as rows come in;
+    /// without it, a step does not allocate.
+    pub fn record(&mut self, on: bool) {
+        self.history = on.then(History::default);
+    }
+
+    /// The smoothed state estimates of the recorded rows, each with the row's input
+    /// ([`crate::estimate::smoother`]).
+    ///
+    /// # Errors
+    /// [`EstimationError::Input`] when nothing was recorded; the smoother's errors.
+    pub fn smoothed(&self) -> Result<Vec<(Gaussian<NX>, SVector<f64, NU>)>, Error> {
+        let history = self.history.as_ref().ok_or_else(|| {
+            Error::from(EstimationError::Input("smoothing needs the rows recorded: call record(true) first".into()))
+        })?;
+        Ok(smooth(&history.rows)?.into_iter().zip(history.inputs.iter().copied()).collect())
     }
 
     fn last_row(&self) -> Result<&Row<NU, NZ>, Error> {
@@ -365,6 +406,24 @@ pub trait OnlineEstimator: Send + Sync {
     /// Back to the state just after creation.
     fn reset(&mut self);
 
+    /// [`Estimator::record`].
+    fn record(&mut self, on: bool);
+
+    /// Writes, per recorded row, the smoothed state estimate and its standard deviations and
+    /// the output means and standard deviations at it (each `rows × n` or `rows × q`,
+    /// row-major); returns the repairs the output moments needed.
+    ///
+    /// # Errors
+    /// As [`Estimator::smoothed`], naming the row; the output moments' errors; a wrong slice
+    /// length.
+    fn smoothed_to(
+        &self,
+        states: &mut [f64],
+        state_std: &mut [f64],
+        outputs: &mut [f64],
+        output_std: &mut [f64],
+    ) -> Result<RepairRecord, Error>;
+
     /// A copy, e.g. one per Monte Carlo run from a prototype.
     fn clone_box(&self) -> Box<dyn OnlineEstimator>;
 }
@@ -450,6 +509,49 @@ where
 
     fn reset(&mut self) {
         Estimator::reset(self);
+    }
+
+    fn record(&mut self, on: bool) {
+        Estimator::record(self, on);
+    }
+
+    fn smoothed_to(
+        &self,
+        states: &mut [f64],
+        state_std: &mut [f64],
+        outputs: &mut [f64],
+        output_std: &mut [f64],
+    ) -> Result<RepairRecord, Error> {
+        let smoothed = self.smoothed()?;
+        let rows = smoothed.len();
+        for (name, buffer, width) in [
+            ("state", &*states, NX),
+            ("state std", &*state_std, NX),
+            ("output", &*outputs, NY),
+            ("output std", &*output_std, NY),
+        ] {
+            if buffer.len() != rows * width {
+                return Err(EstimationError::Input(format!(
+                    "smoothed {name} buffer has {} values, expected {}",
+                    buffer.len(),
+                    rows * width
+                ))
+                .into());
+            }
+        }
+        let mut repairs = RepairRecord::default();
+        let mut filter = self.filter.clone();
+        for (k, (estimate, input)) in smoothed.iter().enumerate() {
+            let at_row = |error: Error| error.in_context(&format!("smoothed row {k}"));
+            filter.set_estimate(&estimate.state, &estimate.covariance).map_err(at_row)?;
+            let moments = filter.output_moments(&self.model, input).map_err(at_row)?;
+            repairs.record(moments.repair);
+            states[k * NX..(k + 1) * NX].copy_from_slice(estimate.state.as_slice());
+            state_std[k * NX..(k + 1) * NX].copy_from_slice(standard_deviations(&estimate.covariance).as_slice());
+            outputs[k * NY..(k + 1) * NY].copy_from_slice(moments.mean.as_slice());
+            output_std[k * NY..(k + 1) * NY].copy_from_slice(standard_deviations(&moments.covariance).as_slice());
+        }
+        Ok(repairs)
     }
 
     fn clone_box(&self) -> Box<dyn OnlineEstimator> {

@@ -10,7 +10,8 @@
 //! Files: the filters [`ekf`] (`ekf`), [`ukf`] (the paper's augmented form, `ukf`) and
 //! [`ukf_additive`] (`ukf-additive`), what the unscented forms share (`unscented`,
 //! [`sigma_points`]), [`repair`] (policies for covariances that are not positive definite),
-//! [`measurement`] (missing components, the gate, the shared gain), [`settings`], [`symmetric`]
+//! [`measurement`] (missing components, the gate, the shared gain), [`smoother`] (the
+//! Rauch–Tung–Striebel backward pass over a log), [`settings`], [`symmetric`]
 //! (symmetric-matrix helpers); the [`registry`] of filters and formulations by name, the online
 //! [`engine`] that holds the row convention, the batch [`run()`](run::run) over a log; the PAR2's
 //! [`high_gain_observer`] and the Monte Carlo [`statistics`].
@@ -27,6 +28,7 @@ pub mod repair;
 pub mod run;
 pub mod settings;
 pub mod sigma_points;
+pub mod smoother;
 pub mod statistics;
 pub mod symmetric;
 pub mod ukf;
@@ -40,7 +42,7 @@ pub use engine::{Estimator, Initialisation, OnlineEstimator};
 pub use measurement::{InnovationGate, UpdateReport};
 pub use registry::{EstimationModel, EstimatorSpec, FilterKind};
 pub use repair::{Repair, RepairPolicy};
-pub use run::{EstimationRun, run};
+pub use run::{EstimationRun, run, run_smoothed};
 pub use settings::FilterSettings;
 pub use sigma_points::{Moments, UnscentedScaling};
 pub use ukf::UnscentedKalmanFilter;
@@ -60,6 +62,11 @@ pub trait Estimate<const NX: usize> {
 
     /// Counters of steps and repairs so far.
     fn diagnostics(&self) -> &Diagnostics;
+
+    /// `C_k = Cov(x_{k−1}, x_k | z_{1..k−1})`, the cross-covariance of the estimate before and
+    /// after the last time update (zero before the first): what the Rauch–Tung–Striebel
+    /// smoother needs from the forward pass ([`smoother`]).
+    fn smoothing_cross_covariance(&self) -> &SMatrix<f64, NX, NX>;
 
     /// Replaces the estimate, e.g. to re-initialise from a measurement or restore a checkpoint.
     /// The covariance must be finite and symmetric; it need not be positive definite (the repair

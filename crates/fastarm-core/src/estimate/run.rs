@@ -87,6 +87,28 @@ pub fn run(estimator: &mut dyn OnlineEstimator, log: &Log<'_>) -> Result<Estimat
     Ok(run)
 }
 
+/// Runs `estimator` (just built, or reset) over `log`, then the Rauch–Tung–Striebel smoother
+/// back over it ([`crate::estimate::smoother`]): the states, outputs and their standard
+/// deviations are the smoothed ones; innovations, NIS and rows used stay the forward pass's.
+///
+/// # Errors
+/// As [`run`]; the smoother's errors, naming the row.
+pub fn run_smoothed(estimator: &mut dyn OnlineEstimator, log: &Log<'_>) -> Result<EstimationRun, Error> {
+    estimator.record(true);
+    let result = run(estimator, log).and_then(|mut run| {
+        let repairs = estimator.smoothed_to(
+            &mut run.states,
+            &mut run.state_standard_deviations,
+            &mut run.output_means,
+            &mut run.output_standard_deviations,
+        )?;
+        run.diagnostics = estimator.diagnostics().with_output_repairs(repairs);
+        Ok(run)
+    });
+    estimator.record(false);
+    result
+}
+
 fn check_log(log: &Log<'_>, measurements: usize, inputs: usize) -> Result<(), Error> {
     let rows = log.times.len();
     if log.measurements.len() != rows * measurements || log.inputs.len() != rows * inputs {

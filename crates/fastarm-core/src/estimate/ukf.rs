@@ -29,6 +29,7 @@ pub struct UnscentedKalmanFilter<const NX: usize, const NZ: usize, const L: usiz
     covariance: SMatrix<f64, NX, NX>,
     diagnostics: Diagnostics,
     gate_memory: GateMemory<NZ>,
+    cross: SMatrix<f64, NX, NX>,
     /// The state parts `χ^x_{k|k−1}` of the sigma points a time update propagated, for the
     /// measurement update after it `[E (4.7)]`.
     prior: Option<SMatrix<f64, NX, S>>,
@@ -56,6 +57,7 @@ impl<const NX: usize, const NZ: usize, const L: usize, const S: usize> Unscented
             weights,
             diagnostics: Diagnostics::default(),
             gate_memory: GateMemory::default(),
+            cross: SMatrix::zeros(),
             prior: None,
         })
     }
@@ -120,6 +122,9 @@ impl<const NX: usize, const NU: usize, const NZ: usize, const L: usize, const S:
         let state = centred.mean();
         let covariance = centred.covariance(&self.weights);
         check_finite_result("augmented UKF prediction", &state, &covariance)?;
+        // Σ W^c (χ^x_i − x̂)(χ_{i,k|k−1} − x̂⁻)ᵀ, for the smoother (Särkkä 2008); the noise
+        // points leave χ^x at its mean and add nothing.
+        self.cross = CentredPoints::new(&points, &self.weights).cross_covariance(&centred, &self.weights);
         diagnostics.predictions += 1;
         self.prior = Some(states);
         self.state = state;
@@ -232,6 +237,10 @@ impl<const NX: usize, const NZ: usize, const L: usize, const S: usize> Estimate<
 
     fn diagnostics(&self) -> &Diagnostics {
         &self.diagnostics
+    }
+
+    fn smoothing_cross_covariance(&self) -> &SMatrix<f64, NX, NX> {
+        &self.cross
     }
 
     fn set_estimate(&mut self, state: &SVector<f64, NX>, covariance: &SMatrix<f64, NX, NX>) -> Result<(), Error> {
