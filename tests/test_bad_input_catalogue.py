@@ -32,7 +32,7 @@ import pyarrow.parquet as pq
 import pytest
 
 import fastarm
-from fastarm import fivebar_control, par2
+from fastarm import fivebar_control, montecarlo, par2, sweep
 from fastarm.errors import DataError, GeometryError, InputError, ParameterError
 from fastarm.io import read_log
 from test_log_formats import TYPESTORE, joint_state, write_bag
@@ -703,6 +703,34 @@ CATALOGUE: list[Case] = [
         "move beyond the limits in the time given",
         ["trajectory", "par2", "--period", "0.2", "--output", "{output}"],
         "more than half the period",
+    ),
+    # work that multiplies the user's numbers: refused before anything large is allocated
+    cli(
+        "work beyond a stated limit",
+        ["sweep", "{tmp}/big.toml", "--output", "{output}"],
+        "400000000 tasks (axes × controllers × observers × repetitions) exceed the limit of 1000000",
+        output="big_sweep",
+        setup=lambda tmp: (tmp / "big.toml").write_text("repetitions = 100000000\n[axes]\nacceleration_g = [5, 10]\n"),
+    ),
+    python(
+        "work beyond a stated limit",
+        lambda: sweep.parse({"axes": {"acceleration_g": {"start": 1, "stop": 2, "num": 10**12}}}),
+        InputError,
+        "num = 1000000000000 points, more than a sweep's 1000000 tasks",
+    ),
+    python(
+        "work beyond a stated limit",
+        lambda: montecarlo.run(runs=10**9, show_progress=False),
+        InputError,
+        "runs = 1000000000: more than 10000000",
+    ),
+    python("work beyond a stated limit", lambda: par2.trajectory(cycles=10**9), InputError, "at most 50000000"),
+    python("work beyond a stated limit", lambda: fastarm.simulate(duration=1e9), InputError, "more than the 100000000"),
+    cli(
+        "a value that begins with a minus sign",
+        ["estimate", "{log}", "--q-diag", "-1,1,1,1,1,1,1,1", "--output", "{output}"],
+        "goes after '=': --q-diag=-1,...",
+        usage=True,
     ),
     # five-bar tracking control
     cli(

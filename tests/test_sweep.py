@@ -59,6 +59,13 @@ def test_tasks_expand_the_grid_with_seeded_repetitions():
     assert sweep.tasks(spec)[5]["task_id"] == tasks[5]["task_id"]
 
 
+def test_a_sweep_beyond_its_task_limit_is_refused_before_any_work(tmp_path):
+    spec = tiny(axes={"acceleration_g": [20, 40, 60]})
+    with pytest.raises(InputError, match=f"{spec.task_count} tasks .* exceed the limit of {spec.task_count - 1}"):
+        sweep.run(spec, tmp_path / "out", max_tasks=spec.task_count - 1)
+    assert not (tmp_path / "out").exists()
+
+
 def test_a_task_is_the_closed_loop_with_its_settings():
     task = next(t for t in sweep.tasks(tiny()) if t["acceleration_g"] == 40 and t["controller"] == "dm")
     row = sweep.run_task(task)

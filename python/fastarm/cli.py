@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import re
 import sys
 from pathlib import Path
 
@@ -29,8 +30,21 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with a hint where its message would leave a user stuck: a value that begins
+    with a minus sign (``--q-diag -1,1``) reads as an option, so argparse says the option
+    "expected one argument"; the hint says to write ``--q-diag=-1,1`` instead."""
+
+    def error(self, message: str):
+        missing = re.match(r"argument ([^:/ ]+)(?:/\S+)?: expected one argument$", message)
+        if missing:
+            option = missing.group(1)
+            message += f" (a value that begins with a minus sign goes after '=': {option}=-1,...)"
+        super().error(message)
+
+
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="fastarm",
         description="State estimation and control of fast and flexible robot manipulators.",
     )

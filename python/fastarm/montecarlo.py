@@ -37,11 +37,13 @@ from .estimation import FILTERS, ROBOTS
 from .estimation import PAPER_MEASURED as FORMULATIONS
 from .progress import progress
 
-__all__ = ["MODELS", "FILTERS", "FORMULATIONS", "CaseStatistics", "MonteCarloResult", "run", "add_command"]
+__all__ = ["MODELS", "FILTERS", "MAX_RUNS", "FORMULATIONS", "CaseStatistics", "MonteCarloResult", "run", "add_command"]
 
 MODELS = ROBOTS
 EVALUATE_AFTER = 1.0
 """RMSE and NEES are taken over t > 1 s."""
+MAX_RUNS = 10_000_000
+"""The most runs one study takes: each run keeps its RMSE and NEES per case (about 100 bytes)."""
 _SEED_LIMIT = 2**64
 
 
@@ -196,6 +198,11 @@ def run(
     if model not in MODELS:
         raise InputError(f"unknown model {model!r}; known models: {', '.join(MODELS)}")
     runs = _positive_integer("runs", runs)
+    if runs > MAX_RUNS:
+        raise InputError(
+            f"runs = {runs}: more than {MAX_RUNS}, whose per-run results alone would fill the memory; run the study "
+            "in parts with other seeds"
+        )
     filters = _names("filter", filters, FILTERS)
     formulations = _names("formulation", formulations, FORMULATIONS)
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:

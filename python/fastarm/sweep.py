@@ -47,6 +47,7 @@ __all__ = [
     "METRICS",
     "BACKENDS",
     "G",
+    "MAX_TASKS",
     "SweepSpec",
     "load",
     "parse",
@@ -98,6 +99,11 @@ BACKENDS = ("local", "dask")
 DEFAULT_POSITION_NOISE = 1e-5
 """Default encoder noise (rad) on top of quantization: small (0.1 % of a Table III error) but
 enough for the seeded repetitions to differ."""
+
+MAX_TASKS = 1_000_000
+"""The most tasks a sweep runs unless told otherwise (``max_tasks``, ``--max-tasks``): each task
+is a closed-loop run of seconds and a result file, and the task list is built before the first
+runs, so a sweep file that asks for more is refused before anything is allocated."""
 
 _TOP_KEYS = {"name", "controllers", "observers", "repetitions", "seed", "cycles", "position_noise", "metrics", "axes"}
 _INTEGER_AXES = {"encoder_counts"}
@@ -186,6 +192,8 @@ def _axis(name: str, value) -> tuple[float, ...]:
         num = value["num"]
         if isinstance(num, bool) or not isinstance(num, int) or num < 1:
             raise InputError(f"axis '{name}': num = {num!r} must be a whole number >= 1")
+        if num > MAX_TASKS:
+            raise InputError(f"axis '{name}': num = {num} points, more than a sweep's {MAX_TASKS} tasks")
         start, stop = _number(value["start"], f"axis '{name}' start"), _number(value["stop"], f"axis '{name}' stop")
         values = [float(v) for v in np.linspace(start, stop, num)]
     elif isinstance(value, list) and value:
@@ -382,12 +390,20 @@ def run(
     backend: str = "local",
     address: str | None = None,
     workers: int | None = None,
+    max_tasks: int = MAX_TASKS,
 ) -> SweepRun:
     """Run the sweep's tasks whose result file is not in ``output`` yet, on ``backend``
     (``local``: a process pool on ``workers`` cores, default all; ``dask``: the cluster at
-    ``address``, or a local cluster of ``workers`` (default 2) single-threaded worker processes)."""
+    ``address``, or a local cluster of ``workers`` (default 2) single-threaded worker processes).
+    A sweep of more than ``max_tasks`` tasks is an :class:`fastarm.InputError`, before any
+    work."""
     from .progress import progress
 
+    if spec.task_count > max_tasks:
+        raise InputError(
+            f"sweep {spec.name}: {spec.task_count} tasks (axes × controllers × observers × repetitions) exceed the "
+            f"limit of {max_tasks}; shrink the sweep, or raise the limit with --max-tasks N (max_tasks=N)"
+        )
     if backend not in BACKENDS:
         raise InputError(f"unknown backend '{backend}'; choose one of: {', '.join(BACKENDS)}")
     if workers is not None and workers < 1:
@@ -517,6 +533,13 @@ def add_command(commands) -> None:
         "--address: worker processes of the local cluster (default 2)",
     )
     parser.add_argument("--output", "-o", type=Path, help="result folder (default results/sweeps/<file name>)")
+    parser.add_argument(
+        "--max-tasks",
+        type=int,
+        default=MAX_TASKS,
+        metavar="N",
+        help="refuse a sweep of more tasks than N (default %(default)s)",
+    )
     parser.set_defaults(run=_sweep)
 
 
@@ -528,7 +551,7 @@ def _sweep(args: argparse.Namespace) -> int:
     spec = load(args.file)
     output = args.output or Path("results") / "sweeps" / args.file.stem
     started = time.perf_counter()
-    done = run(spec, output, backend=args.backend, address=args.address, workers=args.workers)
+    done = run(spec, output, backend=args.backend, address=args.address, workers=args.workers, max_tasks=args.max_tasks)
     print(
         f"sweep {spec.name}: {done.total} tasks, ran {done.ran}, skipped {done.skipped} already done, "
         f"{time.perf_counter() - started:.1f} s; results in {done.output}"
