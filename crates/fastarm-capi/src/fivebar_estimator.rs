@@ -1,7 +1,7 @@
 //! The five-bar estimators through the C ABI: create / reset / step / read / destroy.
 //!
 //! One handle holds one estimator of the core's registry: a filter (`ekf`, `ukf` (the paper's
-//! augmented UKF), `ukf-additive`) on a formulation (`paper` 12-state or `consistent` 8-state),
+//! augmented UKF), `ukf-additive`, `iekf`) on a formulation (`paper` 12-state or `consistent` 8-state),
 //! chosen by name (`fastarm_filter_name`, `fastarm_formulation_name` list them). `step` is the
 //! core's online engine (`fastarm_core::estimate::engine`), which holds the row convention: the
 //! first call is an update only; each later call predicts from the previous call's time with
@@ -39,7 +39,8 @@ pub const FASTARM_FIVEBAR_INPUTS: usize = 2;
 #[repr(C)]
 #[derive(Debug, Clone, Copy)]
 pub struct FastarmFiveBarEstimatorConfig {
-    /// The filter: `ekf`, `ukf` (the paper's augmented UKF) or `ukf-additive`.
+    /// The filter: `ekf`, `ukf` (the paper's augmented UKF), `ukf-additive` or `iekf` (the
+    /// iterated EKF).
     pub filter: *const c_char,
     /// The formulation: `paper` or `consistent`.
     pub formulation: *const c_char,

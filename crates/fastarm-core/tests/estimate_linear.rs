@@ -3,6 +3,7 @@
 //! polynomials below, its Jacobian is Φ, and the unscented transform of a linear map is exact.
 
 use fastarm_core::error::{DataError, EstimationError};
+use fastarm_core::estimate::ekf::Iteration;
 use fastarm_core::estimate::run::{Log, run, run_smoothed};
 use fastarm_core::estimate::{
     AdditiveUnscentedKalmanFilter, Estimate, Estimator, ExtendedKalmanFilter, Filter, FilterSettings, Initialisation,
@@ -254,6 +255,13 @@ const SCALINGS: [UnscentedScaling; 4] = [
 fn extended_kalman_filter_equals_the_closed_form_kalman_filter() {
     let worst = deviation_from_kalman(&mut ExtendedKalmanFilter::new(settings()).unwrap());
     println!("EKF: largest deviation from the closed-form KF {worst:e}");
+}
+
+#[test]
+fn iterated_extended_kalman_filter_equals_the_closed_form_kalman_filter() {
+    let mut filter = ExtendedKalmanFilter::iterated(settings(), Iteration::DEFAULT).unwrap();
+    let worst = deviation_from_kalman(&mut filter);
+    println!("iterated EKF: largest deviation from the closed-form KF {worst:e}");
 }
 
 #[test]

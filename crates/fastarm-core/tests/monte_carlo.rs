@@ -66,7 +66,7 @@ fn summary_has_one_entry_per_case_with_finite_statistics() {
     let config = config(&FilterKind::ALL);
     let summary = run(&config, 4).unwrap();
     assert_eq!((summary.runs, summary.rows, summary.evaluated_rows), (4, 715, 643));
-    assert_eq!(summary.cases.len(), 6);
+    assert_eq!(summary.cases.len(), 2 * FilterKind::ALL.len());
     for case in &summary.cases {
         let name = format!("{} {}", case.case.filter.name(), case.case.formulation.name);
         assert_eq!(case.states, case.case.formulation.states);

@@ -1,10 +1,12 @@
 //! The extended Kalman filter `[E (3.3)-(3.4)]` with the exact Jacobian of the discrete RK4
-//! map `[docs/fivebar.md, errata 5 and 6]` and the Joseph-form covariance update.
+//! map `[docs/fivebar.md, errata 5 and 6]` and the Joseph-form covariance update; and the
+//! iterated EKF, whose update relinearises the measurement at its own estimate (Gauss–Newton
+//! on the update's MAP cost; Bell & Cathey 1993).
 
 use nalgebra::{SMatrix, SVector};
 use num_dual::{DualSVec64, jacobian};
 
-use crate::error::Error;
+use crate::error::{Error, EstimationError};
 use crate::estimate::measurement::{GateMemory, MeasurementMask, UpdateReport, correction};
 use crate::estimate::repair::Repair;
 use crate::estimate::settings::{FilterSettings, ValidatedSettings};
@@ -21,6 +23,7 @@ use crate::model::{Model, Outputs};
 #[derive(Debug, Clone, PartialEq)]
 pub struct ExtendedKalmanFilter<const NX: usize, const NZ: usize> {
     settings: ValidatedSettings<NX, NZ>,
+    iteration: Iteration,
     state: SVector<f64, NX>,
     covariance: SMatrix<f64, NX, NX>,
     diagnostics: Diagnostics,
@@ -38,6 +41,7 @@ impl<const NX: usize, const NZ: usize> ExtendedKalmanFilter<NX, NZ> {
     pub fn new(settings: FilterSettings<NX, NZ>) -> Result<Self, Error> {
         let settings = ValidatedSettings::new(&settings)?;
         Ok(Self {
+            iteration: Iteration::ONCE,
             state: settings.settings.initial_state,
             covariance: settings.settings.initial_covariance,
             settings,
@@ -46,6 +50,78 @@ impl<const NX: usize, const NZ: usize> ExtendedKalmanFilter<NX, NZ> {
             cross: SMatrix::zeros(),
         })
     }
+}
+
+impl<const NX: usize, const NZ: usize> ExtendedKalmanFilter<NX, NZ> {
+    /// The iterated EKF at `(x̂₀, P₀)` of `settings`: each update relinearises the measurement
+    /// at its own estimate, at most `iteration.max_iterations` times (1: the EKF).
+    ///
+    /// # Errors
+    /// As [`ExtendedKalmanFilter::new`]; [`EstimationError::Input`] for no iteration or a
+    /// tolerance that is not a positive number.
+    pub fn iterated(settings: FilterSettings<NX, NZ>, iteration: Iteration) -> Result<Self, Error> {
+        if iteration.max_iterations == 0 || !(iteration.tolerance > 0.0 && iteration.tolerance.is_finite()) {
+            return Err(EstimationError::Input(format!(
+                "iterated EKF: {} iterations at most, tolerance {}: need at least 1 and a positive tolerance",
+                iteration.max_iterations, iteration.tolerance
+            ))
+            .into());
+        }
+        Ok(Self { iteration, ..Self::new(settings)? })
+    }
+}
+
+impl<const NX: usize, const NZ: usize> ExtendedKalmanFilter<NX, NZ> {
+    /// One iterated-EKF step from the prior `(x̂⁻, P⁻)`, the measurement linearised at `at`:
+    ///
+    /// ```text
+    /// H_i = ∂h/∂x (x_i),  ν_i = z − h(x_i) − H_i (x̂⁻ − x_i)
+    /// S_i = H_i P⁻ H_iᵀ + R',  K_i = P⁻ H_iᵀ S_i⁻¹
+    /// x_{i+1} = x̂⁻ + K_i ν_i,  P = (I − K_i H_i) P⁻ (I − K_i H_i)ᵀ + K_i R' K_iᵀ
+    /// ```
+    ///
+    /// with the components of `mask` (the gate's choice at the prior).
+    fn relinearised<M: Model<NX, NU, NZ>, const NU: usize>(
+        &self,
+        model: &M,
+        mask: &MeasurementMask<NZ>,
+        measurement: &SVector<f64, NZ>,
+        at: &SVector<f64, NX>,
+        noise: &SMatrix<f64, NZ, NZ>,
+        diagnostics: &mut Diagnostics,
+    ) -> Result<(SVector<f64, NX>, SMatrix<f64, NX, NX>), Error> {
+        let (predicted, mut sensitivity) = measurement_jacobian::<M, NX, NU, NZ>(model, at);
+        let mut innovation = measurement - predicted - sensitivity * (self.state - at);
+        mask.zero_missing(&mut innovation);
+        mask.zero_missing_rows(&mut sensitivity);
+        let cross = self.covariance * sensitivity.transpose();
+        let innovation_covariance = symmetrise(&(sensitivity * cross + noise));
+        let gain = correction(&cross, &innovation_covariance, &innovation, &self.settings.settings.repair)?;
+        diagnostics.innovation_covariance.record(gain.repair);
+        let k = gain.gain;
+        let k_cross = k * cross.transpose();
+        let covariance =
+            symmetrise(&(self.covariance - k_cross - k_cross.transpose() + k * innovation_covariance * k.transpose()));
+        Ok((self.state + k * innovation, covariance))
+    }
+}
+
+/// How the iterated EKF iterates its update: at most `max_iterations` linearisations, stopping
+/// when a step moves no state by more than `tolerance` of its prior standard deviation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Iteration {
+    /// Linearisations per update, at least 1.
+    pub max_iterations: usize,
+    /// The stopping rule: `max_j |Δx_j| / sqrt(P⁻_jj) < tolerance`.
+    pub tolerance: f64,
+}
+
+impl Iteration {
+    /// One linearisation, at the prior: the EKF.
+    pub const ONCE: Iteration = Iteration { max_iterations: 1, tolerance: 1.0 };
+    /// The `iekf` of the registry: up to 10 linearisations, until no state moves by more than
+    /// 10⁻⁸ of its prior standard deviation.
+    pub const DEFAULT: Iteration = Iteration { max_iterations: 10, tolerance: 1e-8 };
 }
 
 impl<const NX: usize, const NU: usize, const NZ: usize> Filter<NX, NU, NZ> for ExtendedKalmanFilter<NX, NZ> {
@@ -139,13 +215,22 @@ impl<const NX: usize, const NU: usize, const NZ: usize> Filter<NX, NU, NZ> for E
         diagnostics.innovation_covariance.record(gain.repair);
         let k = gain.gain;
         // [E (3.4)]
-        let state = self.state + k * innovation;
+        let mut state = self.state + k * innovation;
         // [E (3.4)], Joseph form multiplied out: with C = P Hᵀ and the unrepaired S,
         // (I − K H) P (I − K H)ᵀ + K R' Kᵀ = P − K Cᵀ − C Kᵀ + K S Kᵀ for any K, so a gain from a
         // repaired S still gets its true covariance, at the cost of products with K only.
         let k_cross = k * cross.transpose();
-        let covariance =
+        let mut covariance =
             symmetrise(&(self.covariance - k_cross - k_cross.transpose() + k * innovation_covariance * k.transpose()));
+        for _ in 1..self.iteration.max_iterations {
+            let (next_state, next_covariance) =
+                self.relinearised(model, &mask, measurement, &state, &noise, &mut diagnostics)?;
+            let step = (next_state - state).component_div(&self.covariance.diagonal().map(f64::sqrt)).amax();
+            (state, covariance) = (next_state, next_covariance);
+            if step < self.iteration.tolerance {
+                break;
+            }
+        }
         check_finite_result("EKF update", &state, &covariance)?;
         diagnostics.updates += 1;
         self.state = state;

@@ -12,6 +12,7 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::error::{Error, EstimationError};
+use crate::estimate::ekf::Iteration;
 use crate::estimate::engine::{Estimator, Initialisation, OnlineEstimator};
 use crate::estimate::{
     AdditiveUnscentedKalmanFilter, ExtendedKalmanFilter, Filter, FilterSettings, InnovationGate, RepairPolicy,
@@ -31,11 +32,18 @@ pub enum FilterKind {
     Unscented,
     /// `ukf-additive`: the additive-noise unscented Kalman filter.
     AdditiveUnscented,
+    /// `iekf`: the iterated extended Kalman filter ([`crate::estimate::ekf::Iteration::DEFAULT`]).
+    IteratedExtendedKalman,
 }
 
 impl FilterKind {
     /// Every filter, in the order the names are listed.
-    pub const ALL: [FilterKind; 3] = [FilterKind::ExtendedKalman, FilterKind::Unscented, FilterKind::AdditiveUnscented];
+    pub const ALL: [FilterKind; 4] = [
+        FilterKind::ExtendedKalman,
+        FilterKind::Unscented,
+        FilterKind::AdditiveUnscented,
+        FilterKind::IteratedExtendedKalman,
+    ];
 
     /// The filter's name.
     pub fn name(self) -> &'static str {
@@ -43,6 +51,7 @@ impl FilterKind {
             FilterKind::ExtendedKalman => "ekf",
             FilterKind::Unscented => "ukf",
             FilterKind::AdditiveUnscented => "ukf-additive",
+            FilterKind::IteratedExtendedKalman => "iekf",
         }
     }
 
@@ -60,6 +69,10 @@ impl FilterKind {
             FilterKind::AdditiveUnscented => {
                 "additive-noise unscented Kalman filter: L = n, Q added after propagation, sigma points redrawn \
                  before the update"
+            }
+            FilterKind::IteratedExtendedKalman => {
+                "iterated extended Kalman filter: the EKF whose update relinearises the measurement at its own \
+                 estimate (Gauss-Newton, up to 10 times); the EKF for a linear measurement"
             }
         }
     }
@@ -321,6 +334,9 @@ where
     let settings = spec.settings(defaults)?;
     Ok(match spec.filter {
         FilterKind::ExtendedKalman => engine::<_, _, NX, NU, NZ, NY>(model, ExtendedKalmanFilter::new(settings)?, spec),
+        FilterKind::IteratedExtendedKalman => {
+            engine::<_, _, NX, NU, NZ, NY>(model, ExtendedKalmanFilter::iterated(settings, Iteration::DEFAULT)?, spec)
+        }
         FilterKind::Unscented => engine::<_, _, NX, NU, NZ, NY>(
             model,
             UnscentedKalmanFilter::<NX, NZ, L, SA>::new(settings, spec.scaling)?,
