@@ -243,6 +243,7 @@ fn smoother_backward_step_does_not_allocate() {
     use fastarm_core::estimate::smoother::{Gaussian, backward_step};
     let model = FiveBarPaper::default();
     let mut filter = PaperExtendedKalmanFilter::new(paper_settings()).unwrap();
+    filter.keep_smoothing_cross_covariance(true);
     let filtered = Gaussian { state: *filter.state(), covariance: *filter.covariance() };
     filter.predict(&model, &SVector::from(paper::INPUT), paper::SAMPLE_PERIOD).unwrap();
     let predicted = Gaussian { state: *filter.state(), covariance: *filter.covariance() };

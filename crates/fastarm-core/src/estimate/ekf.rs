@@ -7,7 +7,7 @@ use nalgebra::{SMatrix, SVector};
 use num_dual::{DualSVec64, jacobian};
 
 use crate::error::{Error, EstimationError};
-use crate::estimate::measurement::{GateMemory, MeasurementMask, UpdateReport, correction};
+use crate::estimate::measurement::{Correction, GateMemory, MeasurementMask, UpdateReport, correction};
 use crate::estimate::repair::Repair;
 use crate::estimate::settings::{FilterSettings, ValidatedSettings};
 use crate::estimate::sigma_points::Moments;
@@ -29,6 +29,7 @@ pub struct ExtendedKalmanFilter<const NX: usize, const NZ: usize> {
     diagnostics: Diagnostics,
     gate_memory: GateMemory<NZ>,
     cross: SMatrix<f64, NX, NX>,
+    keep_cross: bool,
 }
 
 impl<const NX: usize, const NZ: usize> ExtendedKalmanFilter<NX, NZ> {
@@ -48,11 +49,10 @@ impl<const NX: usize, const NZ: usize> ExtendedKalmanFilter<NX, NZ> {
             diagnostics: Diagnostics::default(),
             gate_memory: GateMemory::default(),
             cross: SMatrix::zeros(),
+            keep_cross: false,
         })
     }
-}
 
-impl<const NX: usize, const NZ: usize> ExtendedKalmanFilter<NX, NZ> {
     /// The iterated EKF at `(x̂₀, P₀)` of `settings`: each update relinearises the measurement
     /// at its own estimate, at most `iteration.max_iterations` times (1: the EKF).
     ///
@@ -69,18 +69,39 @@ impl<const NX: usize, const NZ: usize> ExtendedKalmanFilter<NX, NZ> {
         }
         Ok(Self { iteration, ..Self::new(settings)? })
     }
-}
 
-impl<const NX: usize, const NZ: usize> ExtendedKalmanFilter<NX, NZ> {
-    /// One iterated-EKF step from the prior `(x̂⁻, P⁻)`, the measurement linearised at `at`:
+    /// The update of the prior `(x̂⁻, P⁻)` by `innovation` through the (masked) `sensitivity`
+    /// with the masked noise R' `[E (3.4)]`:
     ///
     /// ```text
-    /// H_i = ∂h/∂x (x_i),  ν_i = z − h(x_i) − H_i (x̂⁻ − x_i)
-    /// S_i = H_i P⁻ H_iᵀ + R',  K_i = P⁻ H_iᵀ S_i⁻¹
-    /// x_{i+1} = x̂⁻ + K_i ν_i,  P = (I − K_i H_i) P⁻ (I − K_i H_i)ᵀ + K_i R' K_iᵀ
+    /// C = P⁻ Hᵀ,  S = H C + R',  K = C S⁻¹,  x̂ = x̂⁻ + K ν
+    /// P = (I − K H) P⁻ (I − K H)ᵀ + K R' Kᵀ = P⁻ − K Cᵀ − C Kᵀ + K S Kᵀ
     /// ```
     ///
-    /// with the components of `mask` (the gate's choice at the prior).
+    /// The Joseph form multiplied out holds for any K, so a gain from a repaired S still gets
+    /// its true covariance, at the cost of products with K only.
+    fn corrected(
+        &self,
+        sensitivity: &SMatrix<f64, NZ, NX>,
+        innovation: &SVector<f64, NZ>,
+        noise: &SMatrix<f64, NZ, NZ>,
+        diagnostics: &mut Diagnostics,
+    ) -> Result<(SVector<f64, NX>, SMatrix<f64, NX, NX>, Correction<NX, NZ>), Error> {
+        let cross = self.covariance * sensitivity.transpose();
+        let innovation_covariance = symmetrise(&(sensitivity * cross + noise));
+        let gain = correction(&cross, &innovation_covariance, innovation, &self.settings.settings.repair)?;
+        diagnostics.innovation_covariance.record(gain.repair);
+        let k = gain.gain;
+        let state = self.state + k * innovation;
+        let k_cross = k * cross.transpose();
+        let covariance =
+            symmetrise(&(self.covariance - k_cross - k_cross.transpose() + k * innovation_covariance * k.transpose()));
+        Ok((state, covariance, gain))
+    }
+
+    /// The iterated EKF's update with the measurement linearised at `at` (Bell & Cathey 1993):
+    /// `H_i = ∂h/∂x (x_i)`, `ν_i = z − h(x_i) − H_i (x̂⁻ − x_i)`, then [`Self::corrected`], with
+    /// the components of `mask` (the gate's choice at the prior).
     fn relinearised<M: Model<NX, NU, NZ>, const NU: usize>(
         &self,
         model: &M,
@@ -94,15 +115,8 @@ impl<const NX: usize, const NZ: usize> ExtendedKalmanFilter<NX, NZ> {
         let mut innovation = measurement - predicted - sensitivity * (self.state - at);
         mask.zero_missing(&mut innovation);
         mask.zero_missing_rows(&mut sensitivity);
-        let cross = self.covariance * sensitivity.transpose();
-        let innovation_covariance = symmetrise(&(sensitivity * cross + noise));
-        let gain = correction(&cross, &innovation_covariance, &innovation, &self.settings.settings.repair)?;
-        diagnostics.innovation_covariance.record(gain.repair);
-        let k = gain.gain;
-        let k_cross = k * cross.transpose();
-        let covariance =
-            symmetrise(&(self.covariance - k_cross - k_cross.transpose() + k * innovation_covariance * k.transpose()));
-        Ok((self.state + k * innovation, covariance))
+        let (state, covariance, _) = self.corrected(&sensitivity, &innovation, noise, diagnostics)?;
+        Ok((state, covariance))
     }
 }
 
@@ -152,8 +166,10 @@ impl<const NX: usize, const NU: usize, const NZ: usize> Filter<NX, NU, NZ> for E
         let covariance =
             symmetrise(&(transition * self.covariance * transition.transpose() + self.settings.settings.process_noise));
         check_finite_result("EKF prediction", &state, &covariance)?;
-        // Cov(x_{k−1}, A x_{k−1} + w) = P Aᵀ, for the smoother.
-        self.cross = self.covariance * transition.transpose();
+        if self.keep_cross {
+            // Cov(x_{k−1}, A x_{k−1} + w) = P Aᵀ, for the smoother.
+            self.cross = self.covariance * transition.transpose();
+        }
         self.state = state;
         self.covariance = covariance;
         self.diagnostics.predictions += 1;
@@ -208,20 +224,8 @@ impl<const NX: usize, const NU: usize, const NZ: usize> Filter<NX, NU, NZ> for E
         mask.zero_missing(&mut innovation);
         mask.zero_missing_rows(&mut sensitivity);
         let noise = mask.masked_noise(&self.settings.settings.measurement_noise);
-        let cross = self.covariance * sensitivity.transpose();
         // [E (3.4)]
-        let innovation_covariance = symmetrise(&(sensitivity * cross + noise));
-        let gain = correction(&cross, &innovation_covariance, &innovation, &self.settings.settings.repair)?;
-        diagnostics.innovation_covariance.record(gain.repair);
-        let k = gain.gain;
-        // [E (3.4)]
-        let mut state = self.state + k * innovation;
-        // [E (3.4)], Joseph form multiplied out: with C = P Hᵀ and the unrepaired S,
-        // (I − K H) P (I − K H)ᵀ + K R' Kᵀ = P − K Cᵀ − C Kᵀ + K S Kᵀ for any K, so a gain from a
-        // repaired S still gets its true covariance, at the cost of products with K only.
-        let k_cross = k * cross.transpose();
-        let mut covariance =
-            symmetrise(&(self.covariance - k_cross - k_cross.transpose() + k * innovation_covariance * k.transpose()));
+        let (mut state, mut covariance, gain) = self.corrected(&sensitivity, &innovation, &noise, &mut diagnostics)?;
         for _ in 1..self.iteration.max_iterations {
             let (next_state, next_covariance) =
                 self.relinearised(model, &mask, measurement, &state, &noise, &mut diagnostics)?;
@@ -293,6 +297,10 @@ impl<const NX: usize, const NZ: usize> Estimate<NX> for ExtendedKalmanFilter<NX,
 
     fn smoothing_cross_covariance(&self) -> &SMatrix<f64, NX, NX> {
         &self.cross
+    }
+
+    fn keep_smoothing_cross_covariance(&mut self, on: bool) {
+        self.keep_cross = on;
     }
 
     fn set_estimate(&mut self, state: &SVector<f64, NX>, covariance: &SMatrix<f64, NX, NX>) -> Result<(), Error> {

@@ -116,8 +116,10 @@ where
         match &self.last {
             Some(last) => {
                 filter.predict(&self.model, &last.input, time - last.time)?;
-                let predicted = Gaussian { state: *filter.state(), covariance: *filter.covariance() };
-                prediction = Some((predicted, *filter.smoothing_cross_covariance()));
+                if self.history.is_some() {
+                    let predicted = Gaussian { state: *filter.state(), covariance: *filter.covariance() };
+                    prediction = Some((predicted, *filter.smoothing_cross_covariance()));
+                }
             }
             None if self.initialisation == Initialisation::FirstMeasurement => {
                 let state = initial_state_from_measurement::<M, NX, NU, NZ>(filter.state(), measurement);
@@ -190,6 +192,8 @@ where
     /// without it, a step does not allocate.
     pub fn record(&mut self, on: bool) {
         self.history = on.then(History::default);
+        self.filter.keep_smoothing_cross_covariance(on);
+        self.initial.keep_smoothing_cross_covariance(on);
     }
 
     /// The smoothed state estimates of the recorded rows, each with the row's input

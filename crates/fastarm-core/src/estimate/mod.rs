@@ -64,9 +64,14 @@ pub trait Estimate<const NX: usize> {
     fn diagnostics(&self) -> &Diagnostics;
 
     /// `C_k = Cov(x_{k−1}, x_k | z_{1..k−1})`, the cross-covariance of the estimate before and
-    /// after the last time update (zero before the first): what the Rauch–Tung–Striebel
-    /// smoother needs from the forward pass ([`smoother`]).
+    /// after the last time update: what the Rauch–Tung–Striebel smoother needs from the forward
+    /// pass ([`smoother`]). Zero before the first time update and unless
+    /// [`Estimate::keep_smoothing_cross_covariance`] asked for it.
     fn smoothing_cross_covariance(&self) -> &SMatrix<f64, NX, NX>;
+
+    /// Whether each time update computes [`Estimate::smoothing_cross_covariance`]: only for a
+    /// smoother, so that a real-time step does not pay for it.
+    fn keep_smoothing_cross_covariance(&mut self, on: bool);
 
     /// Replaces the estimate, e.g. to re-initialise from a measurement or restore a checkpoint.
     /// The covariance must be finite and symmetric; it need not be positive definite (the repair

@@ -30,6 +30,7 @@ pub struct UnscentedKalmanFilter<const NX: usize, const NZ: usize, const L: usiz
     diagnostics: Diagnostics,
     gate_memory: GateMemory<NZ>,
     cross: SMatrix<f64, NX, NX>,
+    keep_cross: bool,
     /// The state parts `χ^x_{k|k−1}` of the sigma points a time update propagated, for the
     /// measurement update after it `[E (4.7)]`.
     prior: Option<SMatrix<f64, NX, S>>,
@@ -58,6 +59,7 @@ impl<const NX: usize, const NZ: usize, const L: usize, const S: usize> Unscented
             diagnostics: Diagnostics::default(),
             gate_memory: GateMemory::default(),
             cross: SMatrix::zeros(),
+            keep_cross: false,
             prior: None,
         })
     }
@@ -122,9 +124,11 @@ impl<const NX: usize, const NU: usize, const NZ: usize, const L: usize, const S:
         let state = centred.mean();
         let covariance = centred.covariance(&self.weights);
         check_finite_result("augmented UKF prediction", &state, &covariance)?;
-        // Σ W^c (χ^x_i − x̂)(χ_{i,k|k−1} − x̂⁻)ᵀ, for the smoother (Särkkä 2008); the noise
-        // points leave χ^x at its mean and add nothing.
-        self.cross = CentredPoints::new(&points, &self.weights).cross_covariance(&centred, &self.weights);
+        if self.keep_cross {
+            // Σ W^c (χ^x_i − x̂)(χ_{i,k|k−1} − x̂⁻)ᵀ, for the smoother (Särkkä 2008); the
+            // noise points leave χ^x at its mean and add nothing.
+            self.cross = CentredPoints::new(&points, &self.weights).cross_covariance(&centred, &self.weights);
+        }
         diagnostics.predictions += 1;
         self.prior = Some(states);
         self.state = state;
@@ -241,6 +245,10 @@ impl<const NX: usize, const NZ: usize, const L: usize, const S: usize> Estimate<
 
     fn smoothing_cross_covariance(&self) -> &SMatrix<f64, NX, NX> {
         &self.cross
+    }
+
+    fn keep_smoothing_cross_covariance(&mut self, on: bool) {
+        self.keep_cross = on;
     }
 
     fn set_estimate(&mut self, state: &SVector<f64, NX>, covariance: &SMatrix<f64, NX, NX>) -> Result<(), Error> {

@@ -30,6 +30,7 @@ pub struct AdditiveUnscentedKalmanFilter<const NX: usize, const NZ: usize, const
     diagnostics: Diagnostics,
     gate_memory: GateMemory<NZ>,
     cross: SMatrix<f64, NX, NX>,
+    keep_cross: bool,
 }
 
 impl<const NX: usize, const NZ: usize, const S: usize> AdditiveUnscentedKalmanFilter<NX, NZ, S> {
@@ -54,6 +55,7 @@ impl<const NX: usize, const NZ: usize, const S: usize> AdditiveUnscentedKalmanFi
             diagnostics: Diagnostics::default(),
             gate_memory: GateMemory::default(),
             cross: SMatrix::zeros(),
+            keep_cross: false,
         })
     }
 
@@ -102,8 +104,10 @@ impl<const NX: usize, const NU: usize, const NZ: usize, const S: usize> Filter<N
         let state = propagated.mean();
         let covariance = symmetrise(&(propagated.covariance(&self.weights) + self.settings.settings.process_noise));
         check_finite_result("UKF prediction", &state, &covariance)?;
-        // Σ W^c (χ_i − x̂)(F(χ_i) − x̂⁻)ᵀ, for the smoother (Särkkä 2008).
-        self.cross = CentredPoints::new(&points, &self.weights).cross_covariance(&propagated, &self.weights);
+        if self.keep_cross {
+            // Σ W^c (χ_i − x̂)(F(χ_i) − x̂⁻)ᵀ, for the smoother (Särkkä 2008).
+            self.cross = CentredPoints::new(&points, &self.weights).cross_covariance(&propagated, &self.weights);
+        }
         diagnostics.predictions += 1;
         self.state = state;
         self.covariance = covariance;
@@ -211,6 +215,10 @@ impl<const NX: usize, const NZ: usize, const S: usize> Estimate<NX> for Additive
 
     fn smoothing_cross_covariance(&self) -> &SMatrix<f64, NX, NX> {
         &self.cross
+    }
+
+    fn keep_smoothing_cross_covariance(&mut self, on: bool) {
+        self.keep_cross = on;
     }
 
     fn set_estimate(&mut self, state: &SVector<f64, NX>, covariance: &SMatrix<f64, NX, NX>) -> Result<(), Error> {
