@@ -29,6 +29,13 @@ demo: setup
 
 test: setup lint test-rust test-c fuzz-smoke test-python
 
+# `make test` builds the C libraries in the test profile (same optimisation, no LTO): the numerical
+# tests already compiled the core there, and fat LTO would add minutes to every CI run. `make capi`
+# alone builds what users embed (release).
+CAPI_PROFILE ?= release
+test: CAPI_PROFILE := test-release
+CAPI_DIR = target/$(CAPI_PROFILE)
+
 # Formatting, lints and types, Rust and Python; the first step of `make test`. The stub of the
 # extension module is checked against the compiled module (stubtest), so it needs `setup`.
 PY_SOURCES := python tests fuzz/python examples
@@ -45,7 +52,7 @@ test-rust:
 	cargo test --profile test-release --workspace --exclude fastarm-py
 
 test-python: setup c-example chromium
-	$(BIN)/pytest
+	FASTARM_CAPI_LIBRARY=$(CURDIR)/$(CAPI_DIR)/libfastarm.so $(BIN)/pytest
 
 # Headless Chromium for the report's render check (tests/test_report.py), from the system's
 # packages: installed when it is missing and we may (root, apt-get, a package chromium or
@@ -72,18 +79,18 @@ chromium:
 
 # The C ABI: shared and static library, header checked by `cargo test -p fastarm-capi`.
 capi:
-	cargo build --release -p fastarm-capi
+	cargo build --profile $(CAPI_PROFILE) -p fastarm-capi
 
 test-c: capi
 	mkdir -p target/c
-	gcc $(C_FLAGS) tests/c/test_capi.c -Ltarget/release -lfastarm -Wl,-rpath,$(CURDIR)/target/release $(C_LIBS) -o target/c/test_capi_shared
-	gcc $(C_FLAGS) tests/c/test_capi.c target/release/libfastarm.a $(C_LIBS) -o target/c/test_capi_static
+	gcc $(C_FLAGS) tests/c/test_capi.c -L$(CAPI_DIR) -lfastarm -Wl,-rpath,$(CURDIR)/$(CAPI_DIR) $(C_LIBS) -o target/c/test_capi_shared
+	gcc $(C_FLAGS) tests/c/test_capi.c $(CAPI_DIR)/libfastarm.a $(C_LIBS) -o target/c/test_capi_static
 	target/c/test_capi_shared
 	target/c/test_capi_static
 
 c-example: capi
 	mkdir -p target/c
-	gcc $(C_FLAGS) examples/c/estimate_csv.c target/release/libfastarm.a $(C_LIBS) -o target/c/estimate_csv
+	gcc $(C_FLAGS) examples/c/estimate_csv.c $(CAPI_DIR)/libfastarm.a $(C_LIBS) -o target/c/estimate_csv
 
 # Real-time loop measurement (not part of `make test`): the PAR2 controller + observer + plant at
 # 2 kHz, then the five-bar's feedback linearisation + EKF + plant at 1 kHz, against absolute
@@ -92,7 +99,7 @@ c-example: capi
 RT_SECONDS ?= 10
 rt-check: capi
 	mkdir -p target/c
-	gcc $(C_FLAGS) examples/c/rt_check.c target/release/libfastarm.a $(C_LIBS) -o target/c/rt_check
+	gcc $(C_FLAGS) examples/c/rt_check.c $(CAPI_DIR)/libfastarm.a $(C_LIBS) -o target/c/rt_check
 	target/c/rt_check $(RT_SECONDS)
 
 header:
@@ -125,12 +132,14 @@ bench: setup
 
 # Fuzzing, with cargo-fuzz (libFuzzer, nightly Rust) for the TOML parameter reader and the C
 # ABI, and atheris for the Python CSV reader (the `fuzz` extra). `make fuzz-smoke` (part of
-# `make test`) runs each target for FUZZ_SMOKE_SECONDS, `make fuzz` for FUZZ_SECONDS each.
+# `make test`) runs each target for FUZZ_SMOKE_SECONDS, built without optimisation (2 minutes of
+# build instead of 3 on 2 cores, for a run that only has to reach the shallow paths), `make fuzz`
+# for FUZZ_SECONDS each, optimised.
 # Corpora grow in fuzz/corpus/ (not in git) from the seeds in fuzz/seeds/; a crash is written
 # to fuzz/artifacts/<target>/ (cargo-fuzz) or ./crash-* (atheris) and fails the run.
 .PHONY: fuzz fuzz-smoke fuzz-tools
 FUZZ_TARGETS := toml_parameters c_abi
-FUZZ_SMOKE_SECONDS ?= 30
+FUZZ_SMOKE_SECONDS ?= 15
 FUZZ_SECONDS ?= 600
 FUZZ_STAMP := $(VENV)/.fuzz-installed
 
@@ -144,10 +153,10 @@ $(FUZZ_STAMP): pyproject.toml $(STAMP)
 	touch $@
 
 define fuzz_run
-	cd fuzz && cargo +nightly fuzz build
+	cd fuzz && cargo +nightly fuzz build $(2)
 	cd fuzz && for target in $(FUZZ_TARGETS); do \
 	    mkdir -p corpus/$$target && \
-	    cargo +nightly fuzz run $$target corpus/$$target seeds/$$target -- -max_total_time=$(1) -print_final_stats=1 -print_funcs=0 || exit 1; \
+	    cargo +nightly fuzz run $(2) $$target corpus/$$target seeds/$$target -- -max_total_time=$(1) -print_final_stats=1 -print_funcs=0 || exit 1; \
 	done
 	mkdir -p fuzz/corpus/measurement_csv
 	$(BIN)/python fuzz/python/fuzz_measurement_csv.py fuzz/corpus/measurement_csv fuzz/seeds/measurement_csv \
@@ -155,7 +164,7 @@ define fuzz_run
 endef
 
 fuzz-smoke: fuzz-tools
-	$(call fuzz_run,$(FUZZ_SMOKE_SECONDS))
+	$(call fuzz_run,$(FUZZ_SMOKE_SECONDS),--dev)
 
 fuzz: fuzz-tools
-	$(call fuzz_run,$(FUZZ_SECONDS))
+	$(call fuzz_run,$(FUZZ_SECONDS),)

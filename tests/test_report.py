@@ -1,4 +1,4 @@
-"""`fastarm reproduce all`: one report.md and a self-contained report.html that headless
+"""`fastarm reproduce all` (quick): one report.md and a self-contained report.html that headless
 Chromium renders with every figure (`make test` installs Chromium when it is missing)."""
 
 import base64
@@ -36,7 +36,7 @@ window.addEventListener("load", () => {
 def report(tmp_path_factory):
     folder = tmp_path_factory.mktemp("report")
     result = subprocess.run(
-        [str(FASTARM), "reproduce", "all", "--output-dir", str(folder)], capture_output=True, text=True, timeout=900
+        [str(FASTARM), "reproduce", "all", "--quick", "--output-dir", str(folder)], capture_output=True, text=True, timeout=900
     )
     assert result.returncode == 0, result.stderr
     return folder

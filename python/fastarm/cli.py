@@ -345,6 +345,13 @@ def _add_reproduce(commands) -> None:
     )
     parser.add_argument("--seed", type=int, default=1, help="measurement noise seed (default %(default)s)")
     parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="a quick look in a fraction of the time: fewer seeds, draws and logs (five-bar 5 seeds, five-bar "
+        "control 3 seeds and 10 draws, identification 10 logs per robot); the same figures and tables, with their "
+        "counts stated",
+    )
+    parser.add_argument(
         "--sweep",
         type=Path,
         metavar="DIR",
@@ -365,7 +372,8 @@ def _reproduce(args) -> int:
     sections = []
     if args.experiment in ("fivebar", "all"):
         folder = args.output_dir if args.experiment == "fivebar" else args.output_dir / "fivebar"
-        result = fivebar_paper.write(fivebar_paper.run(args.seed), folder)
+        seeds = fivebar_paper.QUICK_SEEDS if args.quick else fivebar_paper.SEEDS
+        result = fivebar_paper.write(fivebar_paper.run(args.seed, seeds), folder)
         for name, r in result["paper_over_consistent_rmse"].items():
             print(
                 f"{name:>12}: paper/consistent RMSE  acceleration {r['ddq_l1']:.1f}x {r['ddq_l2']:.1f}x  "
@@ -385,7 +393,7 @@ def _reproduce(args) -> int:
         from .experiments import fivebar_control_reproduction as fivebar_control_study
 
         folder = args.output_dir if args.experiment == "fivebar-control" else args.output_dir / "fivebar_control"
-        result = fivebar_control_study.write(fivebar_control_study.run(), folder)
+        result = fivebar_control_study.write(fivebar_control_study.run(args.quick), folder)
         fl = result["benchmark"]["feedback-linearization"]["ekf"]["link_rmse_rad"]["mean"]
         robust = result["robustness"]["feedback-linearization-disturbance"]["ekf"]
         print(
@@ -398,11 +406,11 @@ def _reproduce(args) -> int:
         from .experiments import identification_reproduction as identification_study
 
         folder = args.output_dir if args.experiment == "identification" else args.output_dir / "identification"
-        result = identification_study.write(identification_study.run(), folder)
+        result = identification_study.write(identification_study.run(args.quick), folder)
         wls = result["coverage"]["paper"]["two-encoder"][identification.DEFAULT_METHOD]
         worst = min(e["coverage"] for joint in wls.values() for e in joint.values())
         print(
-            f"identification ({identification.DEFAULT_METHOD}, {identification_study.LOGS} logs): lowest coverage "
+            f"identification ({identification.DEFAULT_METHOD}, {result['settings']['logs']} logs): lowest coverage "
             f"of the 95 % intervals {100 * worst:.0f} %, largest B error "
             f"{max(joint['B']['max_error_pct'] for joint in wls.values()):.2f} %"
         )

@@ -16,12 +16,14 @@ from ..plots import plot_derivative_benchmark, plot_fivebar_control
 from ..progress import progress
 from . import write_metrics_and_report
 
-__all__ = ["BENCHMARK_SEEDS", "ROBUSTNESS_DRAWS", "ROBUST_PAIRINGS", "Reproduction", "run", "write", "report_markdown"]
+__all__ = ["BENCHMARK_SEEDS", "QUICK_COUNTS", "ROBUSTNESS_DRAWS", "ROBUST_PAIRINGS", "Reproduction", "run", "write", "report_markdown"]
 
 BENCHMARK_SEEDS = 20
 """Sensor seeds of the benchmark (1 to 20)."""
 ROBUSTNESS_DRAWS = 100
 """Parameter draws of the robustness study (seeds 1000 to 1099)."""
+QUICK_COUNTS = (3, 10)
+"""Benchmark seeds and robustness draws of a quick run (``fastarm reproduce --quick``)."""
 PARAMETER_ERROR = 0.1
 """±10 % on K, d and J."""
 ROBUST_PAIRINGS = (
@@ -70,6 +72,8 @@ FIGURES = (
 class Reproduction:
     """The study results and the runs behind the figures."""
 
+    seeds: int
+    draws: int
     benchmark: list[dict[str, Any]]
     robustness: list[dict[str, Any]]
     derivatives: list[dict[str, Any]]
@@ -78,19 +82,22 @@ class Reproduction:
     runs: dict[str, FiveBarControlResult]
 
 
-def run() -> Reproduction:
-    """The benchmark, the robustness study and the figures' runs (default settings otherwise)."""
+def run(quick: bool = False) -> Reproduction:
+    """The benchmark (:data:`BENCHMARK_SEEDS` seeds), the robustness study
+    (:data:`ROBUSTNESS_DRAWS` draws), both with :data:`QUICK_COUNTS` if ``quick``, and the
+    figures' runs (default settings otherwise)."""
+    seeds, draws = QUICK_COUNTS if quick else (BENCHMARK_SEEDS, ROBUSTNESS_DRAWS)
     pairings = [(c, s) for c in CONTROLLERS for s in STATE_SOURCES]
-    benchmark = fivebar_control.study(pairings, BENCHMARK_SEEDS)
+    benchmark = fivebar_control.study(pairings, seeds)
     robustness = fivebar_control.study(
-        list(ROBUST_PAIRINGS), ROBUSTNESS_DRAWS, parameter_error=PARAMETER_ERROR, parameter_seed=1000
+        list(ROBUST_PAIRINGS), draws, parameter_error=PARAMETER_ERROR, parameter_seed=1000
     )
     runs = {name: fivebar_control.run(controller, states) for name, controller, states in FIGURES}
     sines = grid(
         [{"amplitude": a, "frequency": f} for a in SINE_AMPLITUDES for f in SINE_FREQUENCIES_HZ], SINE_PAIRINGS
     )
     pays = grid([{"encoder_bits": b, "bandwidth": w} for b in PAYS_BITS for w in PAYS_BANDWIDTHS], PAYS_PAIRINGS)
-    return Reproduction(benchmark, robustness, derivative_benchmark(), sines, pays, runs)
+    return Reproduction(seeds, draws, benchmark, robustness, derivative_benchmark(), sines, pays, runs)
 
 
 def grid(points: list[dict[str, Any]], pairings: tuple[tuple[str, str], ...]) -> list[dict[str, Any]]:
@@ -154,8 +161,8 @@ def write(reproduction: Reproduction, output_dir: Path) -> dict[str, Any]:
         }
         result["robustness"].setdefault(cell["controller"], {})[cell["states"]] = entry
     result["settings"] = {
-        "benchmark_seeds": BENCHMARK_SEEDS,
-        "robustness_draws": ROBUSTNESS_DRAWS,
+        "benchmark_seeds": reproduction.seeds,
+        "robustness_draws": reproduction.draws,
         "parameter_error": PARAMETER_ERROR,
         "derivative_table_rate_hz": DERIVATIVE_TABLE_RATE_HZ,
         "defaults": dict(fivebar_control._DEFAULTS),

@@ -25,6 +25,8 @@ DERIVED = ("ddq_l1", "ddq_l2", "dddq_l1", "dddq_l2")
 
 SEEDS = 30
 """Noise seeds of the seed study: one seed is one draw, the ratio's spread needs several."""
+QUICK_SEEDS = 5
+"""Noise seeds of a quick run (``fastarm reproduce --quick``)."""
 
 FIGURES = (
     ("fig04_q_l1", "q_l1", "Fig. 4: link position q_l1"),

@@ -14,10 +14,12 @@ from ..plots import plot_fivebar_excitation, plot_identification
 from ..progress import progress
 from . import write_metrics_and_report
 
-__all__ = ["LOGS", "ROBOTS", "Reproduction", "report_markdown", "run", "write"]
+__all__ = ["LOGS", "QUICK_LOGS", "ROBOTS", "Reproduction", "report_markdown", "run", "write"]
 
 LOGS = 100
 """Seeded logs per robot (sensor seeds 1 to 100)."""
+QUICK_LOGS = 10
+"""Logs per robot of a quick run (``fastarm reproduce --quick``)."""
 ROBOTS: dict[str, dict[str, float]] = {
     "paper": {},
     "other": {"K1": 130.0, "K2": 170.0, "J1": 0.8, "J2": 1.8, "B1": 0.2, "B2": 0.12, "I1": 1.3, "I4": 2.4},
@@ -40,6 +42,7 @@ TARGETS_PCT = {
 class Reproduction:
     """Per robot: the study's records and one identification with its validation."""
 
+    logs: int
     studies: dict[str, dict[str, list[dict[str, Any]]]]
     examples: dict[str, identification.Identification]
     validations: dict[str, dict[str, Any]]
@@ -47,15 +50,17 @@ class Reproduction:
     par2: dict[str, Any]
 
 
-def run() -> Reproduction:
-    """Run the study on every robot of :data:`ROBOTS` and one example identification each."""
+def run(quick: bool = False) -> Reproduction:
+    """Run the study on every robot of :data:`ROBOTS` (:data:`LOGS` logs each, or
+    :data:`QUICK_LOGS` if ``quick``) and one example identification each."""
+    count = QUICK_LOGS if quick else LOGS
     studies, examples, validations, predictions = {}, {}, {}, {}
     for name in progress(ROBOTS, "identification, per robot"):
         params = fivebar.parameters(ROBOTS[name])
         # The link-only form's method only chooses the start of its nonlinear least squares: one.
         methods = {"two-encoder": identification.METHODS, "link-only": (identification.DEFAULT_METHOD,)}
         studies[name] = {
-            sensors: identification.study(LOGS, methods[sensors], params=params, sensors=sensors)
+            sensors: identification.study(count, methods[sensors], params=params, sensors=sensors)
             for sensors in identification.SENSOR_SETS
         }
         excitation = fivebar_control.excitation(params=params)
@@ -75,7 +80,7 @@ def run() -> Reproduction:
             "default": list(default["normalised_rms_error"]),
         }
         predictions[name] = identification.predict_torque(logs[0], fitted)
-    return Reproduction(studies, examples, validations, predictions, par2_study())
+    return Reproduction(count, studies, examples, validations, predictions, par2_study())
 
 
 def par2_study() -> dict[str, Any]:
@@ -112,7 +117,7 @@ def write(reproduction: Reproduction, output_dir: Path) -> dict[str, Any]:
     output_dir.mkdir(parents=True, exist_ok=True)
     result: dict[str, Any] = {
         "settings": {
-            "logs": LOGS,
+            "logs": reproduction.logs,
             "robots": ROBOTS,
             "targets_pct": TARGETS_PCT,
             "log": identification.LOG_SETTINGS,
