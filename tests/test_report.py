@@ -36,7 +36,10 @@ window.addEventListener("load", () => {
 def report(tmp_path_factory):
     folder = tmp_path_factory.mktemp("report")
     result = subprocess.run(
-        [str(FASTARM), "reproduce", "all", "--quick", "--output-dir", str(folder)], capture_output=True, text=True, timeout=900
+        [str(FASTARM), "reproduce", "all", "--quick", "--output-dir", str(folder)],
+        capture_output=True,
+        text=True,
+        timeout=900,
     )
     assert result.returncode == 0, result.stderr
     return folder

@@ -16,7 +16,16 @@ from ..plots import plot_derivative_benchmark, plot_fivebar_control
 from ..progress import progress
 from . import write_metrics_and_report
 
-__all__ = ["BENCHMARK_SEEDS", "QUICK_COUNTS", "ROBUSTNESS_DRAWS", "ROBUST_PAIRINGS", "Reproduction", "run", "write", "report_markdown"]
+__all__ = [
+    "BENCHMARK_SEEDS",
+    "QUICK_COUNTS",
+    "ROBUSTNESS_DRAWS",
+    "ROBUST_PAIRINGS",
+    "Reproduction",
+    "run",
+    "write",
+    "report_markdown",
+]
 
 BENCHMARK_SEEDS = 20
 """Sensor seeds of the benchmark (1 to 20)."""
