@@ -18,7 +18,8 @@ TABLES below.
 Rewriting and checking need only the standard library. --refresh needs fastarm (with pyarrow):
 it copies the metrics files of `make demo` (results/fivebar/metrics.json,
 results/par2/metrics.json, results/fivebar_control/metrics.json,
-results/identification/metrics.json, and the derivative and identification figures into
+results/identification/metrics.json, results/tuning/metrics.json, and the derivative,
+identification and noise-learning figures into
 docs/figures/), reduces the sweep's Parquet files to the means the tables show, copies
 results/bench.json and results/montecarlo*.json and criterion's estimates when they exist, and
 records the PAR2 trajectory's report from fastarm.par2.trajectory().
@@ -627,6 +628,35 @@ def identification_par2() -> str:
     return "\n\n".join([caption, table(header, rows), source("identification/metrics.json")])
 
 
+# ---------------------------------------------------------------------------------------------
+# Noise learning (docs/estimation.md)
+
+
+def tuning_study() -> str:
+    metrics = load("tuning/metrics.json")
+    s = metrics["settings"]
+    header = ["seed", "variant", *(f"{q} ratio" for q in QUANTITIES), "σ learned: angle / velocity",
+              "ln L: paper's Q, R → learned", "evaluations"]
+    rows = []
+    for draw in metrics["draws"]:
+        r = {v["name"]: v["value"] for v in draw["variances"] if v["kind"] == "measurement"}
+        learned = f"{number(math.degrees(math.sqrt(r['q_l1'])), 3)}° / {number(math.sqrt(r['dq_l1']), 3)} rad/s"
+        likelihood = f"{fixed(draw['before']['log_likelihood'], 0)} → {fixed(draw['after']['log_likelihood'], 0)}"
+        for i, (variant, ratios) in enumerate(draw["ratio"].items()):
+            rows.append([str(draw["seed"]) if i == 0 else "", variant, *(number(ratios[q], 2) for q in QUANTITIES),
+                         learned if i == 0 else "", likelihood if i == 0 else "",
+                         str(draw["evaluations"]) if i == 0 else ""])
+    targets = ", ".join(f"{name} ≤ {value}" for name, value in s["targets"].items())
+    caption = (f"{s['draws']} draws: the five-bar's {', '.join(s['parameters'])} each ±10 % off, an unmodelled "
+               f"motor torque (two sines of up to {s['disturbance_n_m'][0]} and {s['disturbance_n_m'][1]} N·m), "
+               f"sensors of {number(math.degrees(s['sensor_std'][0]), 2)}° and {s['sensor_std'][1]} rad/s; "
+               f"{s['filter'].upper()}, {s['formulation']} formulation. RMSE after {fixed(s['rmse_after_s'], 0)} s "
+               f"with Q and R learned from the log (`physical`), forward and smoothed, over the RMSE with the "
+               f"paper's Q and R (targets: {targets}; largest: "
+               + ", ".join(f"{k} {number(v, 2)}" for k, v in metrics["worst_ratio"].items()) + ").")
+    return "\n\n".join([caption, table(header, rows), source("tuning/metrics.json")])
+
+
 TABLES = {
     "fivebar-rmse": fivebar_rmse,
     "fivebar-ratios": fivebar_ratios,
@@ -649,6 +679,7 @@ TABLES = {
     "identification-coverage": identification_coverage,
     "identification-validation": identification_validation,
     "identification-par2": identification_par2,
+    "tuning-study": tuning_study,
 }
 
 
@@ -764,6 +795,7 @@ def refresh(results: Path, criterion: Path | None) -> None:
     copies = {"fivebar/metrics.json": "fivebar/metrics.json", "par2/metrics.json": "par2/metrics.json",
               "fivebar_control/metrics.json": "fivebar_control/metrics.json",
               "identification/metrics.json": "identification/metrics.json",
+              "tuning/metrics.json": "tuning/metrics.json",
               "bench.json": "bench.json", "montecarlo.json": "montecarlo.json",
               "montecarlo_paper.json": "montecarlo_paper.json"}
     for origin, target in copies.items():
@@ -775,7 +807,8 @@ def refresh(results: Path, criterion: Path | None) -> None:
             print(f"docs_tables: {results / origin} not found; docs/results/{target} kept")
     figures = {results / "fivebar_control" / "fivebar_control_derivatives.png": "fivebar_control_derivatives.png",
                results / "identification" / "paper.png": "identification_paper.png",
-               results / "identification" / "excitation.png": "identification_excitation.png"}
+               results / "identification" / "excitation.png": "identification_excitation.png",
+               results / "tuning" / "tuning.png": "tuning_study.png"}
     for figure, name in figures.items():
         if figure.exists():
             shutil.copyfile(figure, ROOT / "docs" / "figures" / name)

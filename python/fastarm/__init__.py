@@ -4,11 +4,12 @@ A Rust core (the private module ``fastarm._core``) holds every model and algorit
 package resolves settings, reads and writes files, draws figures and runs experiments.
 """
 
-from . import estimation, fivebar, identification, par2
+from . import estimation, fivebar, identification, par2, tuning
 from ._core import __version__
 from .errors import DataError, FastarmError, GeometryError, InputError, NumericalError, ParameterError
 from .estimation import EstimationResult, estimate
 from .identification import Identification, identify
+from .tuning import TuningResult, tune
 
 MODELS = estimation.ROBOTS
 
@@ -29,6 +30,9 @@ __all__ = [
     "simulate",
     "estimate",
     "EstimationResult",
+    "tuning",
+    "tune",
+    "TuningResult",
     "identification",
     "identify",
     "Identification",

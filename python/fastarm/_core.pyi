@@ -41,6 +41,8 @@ __all__ = [
     "repair_policies",
     "initialisations",
     "estimate",
+    "tune",
+    "noise_structures",
     "UNSCENTED_SCALING",
     "par2_parameter_table",
     "par2_parameters",
@@ -172,6 +174,7 @@ def filters() -> list[tuple[str, str]]: ...
 def formulations() -> list[tuple[str, str, int, int, str]]: ...
 def repair_policies() -> list[str]: ...
 def initialisations() -> list[str]: ...
+def noise_structures() -> list[str]: ...
 def estimate(
     filter: str,
     formulation: str,
@@ -192,6 +195,28 @@ def estimate(
     parameters: dict[str, float] | None = None,
     smooth: bool = False,
 ) -> _Estimate: ...
+def tune(
+    filter: str,
+    formulation: str,
+    t: NDArray[np.float64],
+    z: NDArray[np.float64],
+    u: NDArray[np.float64],
+    *,
+    structure: str,
+    x0: NDArray[np.float64] | None = None,
+    p0: NDArray[np.float64] | None = None,
+    q: NDArray[np.float64] | None = None,
+    r: NDArray[np.float64] | None = None,
+    alpha: float,
+    beta: float,
+    kappa: float,
+    repair: str,
+    initialisation: str,
+    gate: float | None = None,
+    parameters: dict[str, float] | None = None,
+    max_evaluations: int,
+    tolerance: float,
+) -> dict[str, Any]: ...
 
 # Five-bar Monte Carlo -------------------------------------------------------------------------
 

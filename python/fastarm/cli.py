@@ -52,6 +52,7 @@ def _parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(title="commands", metavar="COMMAND", required=True)
     _add_simulate(commands)
     _add_estimate(commands)
+    _add_tune(commands)
     _add_reproduce(commands)
     _add_trajectory(commands)
     _add_control(commands)
@@ -207,8 +208,6 @@ def _bag_options(parser: argparse.ArgumentParser) -> None:
 
 
 def _add_estimate(commands) -> None:
-    from .estimation import FILTERS, FORMULATIONS, INITIALISATIONS, REPAIR_POLICIES
-
     parser = commands.add_parser(
         "estimate",
         help="estimate velocity, acceleration and jerk from a measurement log",
@@ -223,6 +222,27 @@ def _add_estimate(commands) -> None:
         "input", type=Path, help="measurement log: .csv, .parquet, or a ROS 2 bag (its folder, a .db3 or .mcap file)"
     )
     parser.add_argument("--output", "-o", required=True, type=Path, help="file to write, .csv or .parquet")
+    _filter_options(parser)
+    parser.add_argument(
+        "--noise",
+        type=Path,
+        metavar="NOISE.toml",
+        help="Q and R (and P0 if it gives one) from a noise file, e.g. written by `fastarm tune`; "
+        "not with --q-diag, --r-diag or --p0-diag",
+    )
+    parser.add_argument(
+        "--smooth",
+        action="store_true",
+        help="after the forward pass, run the Rauch-Tung-Striebel smoother back over the log: every estimate then "
+        "uses the whole log, past and future rows (same columns; nis stays the forward pass's)",
+    )
+    parser.set_defaults(run=_estimate)
+
+
+def _filter_options(parser: argparse.ArgumentParser) -> None:
+    """The log's options and the filter's settings, shared by `estimate` and `tune`."""
+    from .estimation import FILTERS, FORMULATIONS, INITIALISATIONS, REPAIR_POLICIES
+
     _bag_options(parser)
     parser.add_argument("--model", choices=["fivebar"], default="fivebar", help="robot model (default %(default)s)")
     parser.add_argument(
@@ -255,53 +275,63 @@ def _add_estimate(commands) -> None:
         help="reject a measurement component whose ν²/S exceeds CHI2 "
         "(1 degree of freedom; 25 = 5 standard deviations); default: no gate",
     )
-    parser.add_argument(
-        "--smooth",
-        action="store_true",
-        help="after the forward pass, run the Rauch-Tung-Striebel smoother back over the log: every estimate then "
-        "uses the whole log, past and future rows (same columns; nis stays the forward pass's)",
-    )
     _parameter_options(parser)
-    parser.set_defaults(run=_estimate)
+
+
+def _measurements(args):
+    """The log of `estimate` and `tune`, its formulation and its measurement matrix."""
+    import numpy as np
+
+    from .io.logs import read_log
+
+    log = read_log(args.input, topic=args.topic, joints=args.joints, motor_joints=args.motor_joints)
+    motor = [log.extra[name] for name in fivebar.MOTOR_COLUMNS if name in log.extra]
+    formulation = args.formulation or ("encoders" if len(motor) == 2 else "consistent")
+    if formulation != "encoders":
+        return log, formulation, log.z
+    if len(motor) != 2:
+        raise InputError(f"--formulation encoders needs the motor encoder columns {', '.join(fivebar.MOTOR_COLUMNS)}")
+    return log, formulation, np.column_stack([log.z[:, :2], *motor, log.z[:, 2:]])
+
+
+def _filter_settings(args, formulation: str) -> dict:
+    """The filter's settings of `estimate` and `tune` as :func:`fastarm.estimate` takes them."""
+    matrices = {"P0": args.p0_diag, "Q": args.q_diag, "R": args.r_diag}
+    if getattr(args, "noise", None) is not None:
+        from .io.noise import read_noise
+
+        given = [f"--{name.lower()}-diag" for name, value in matrices.items() if value is not None]
+        if given:
+            raise InputError(f"--noise gives the covariances: leave out {', '.join(given)}")
+        noise = read_noise(args.noise)
+        if noise.formulation != formulation:
+            raise InputError(
+                f"{args.noise} is for the {noise.formulation} formulation, the log runs the {formulation} one "
+                f"(give --formulation {noise.formulation}, or tune for {formulation})"
+            )
+        matrices = noise.settings()
+    return {
+        "init": args.init,
+        **matrices,
+        "alpha": args.alpha,
+        "beta": args.beta,
+        "kappa": args.kappa,
+        "repair": args.repair,
+        "gate": args.gate,
+        "params": _resolved_parameters(args),
+    }
 
 
 def _estimate(args) -> int:
     import numpy as np
 
     from .estimation import estimate
-    from .io.logs import output_format, read_log, write_log
+    from .io.logs import output_format, write_log
 
     output_format(args.output)
-    log = read_log(args.input, topic=args.topic, joints=args.joints, motor_joints=args.motor_joints)
-    motor = [log.extra[name] for name in fivebar.MOTOR_COLUMNS if name in log.extra]
-    formulation = args.formulation or ("encoders" if len(motor) == 2 else "consistent")
-    if formulation == "encoders":
-        if len(motor) != 2:
-            raise InputError(
-                f"--formulation encoders needs the motor encoder columns {', '.join(fivebar.MOTOR_COLUMNS)}"
-            )
-        z = np.column_stack([log.z[:, :2], *motor, log.z[:, 2:]])
-    else:
-        z = log.z
-    result = estimate(
-        args.model,
-        args.filter,
-        formulation,
-        t=log.t,
-        z=z,
-        u=log.u,
-        init=args.init,
-        P0=args.p0_diag,
-        Q=args.q_diag,
-        R=args.r_diag,
-        alpha=args.alpha,
-        beta=args.beta,
-        kappa=args.kappa,
-        repair=args.repair,
-        gate=args.gate,
-        params=_resolved_parameters(args),
-        smooth=args.smooth,
-    )
+    log, formulation, z = _measurements(args)
+    settings = _filter_settings(args, formulation)
+    result = estimate(args.model, args.filter, formulation, t=log.t, z=z, u=log.u, smooth=args.smooth, **settings)
     header = ["t"]
     columns = [result.t]
     for i, name in enumerate(fivebar.QUANTITIES):
@@ -319,6 +349,120 @@ def _estimate(args) -> int:
     return 0
 
 
+def _add_tune(commands) -> None:
+    from .tuning import STRUCTURES
+
+    parser = commands.add_parser(
+        "tune",
+        help="learn the noise covariances Q and R from a measurement log",
+        description="Learn Q and R for a filter from a measurement log alone (no truth columns are used): the "
+        "values under which the filter's innovations are most likely (maximum likelihood, Nelder-Mead with "
+        "restarts), with each learned variance's standard error from the likelihood's curvature, and the "
+        "log-likelihood and mean NIS before and after. The log is read as by `fastarm estimate`; the search "
+        "starts from the filter's Q and R (the paper's, or --q-diag, --r-diag). Writes a noise file for "
+        "`fastarm estimate --noise`.",
+    )
+    parser.add_argument(
+        "input", type=Path, help="measurement log: .csv, .parquet, or a ROS 2 bag (its folder, a .db3 or .mcap file)"
+    )
+    parser.add_argument(
+        "--output", "-o", required=True, type=Path, metavar="NOISE.toml", help="noise file to write (TOML)"
+    )
+    parser.add_argument(
+        "--structure",
+        choices=STRUCTURES,
+        default=STRUCTURES[0],
+        help="physical: one variance per unmodelled torque (each link, each motor) and per sensor; diagonal: one "
+        "per state and per sensor (default %(default)s)",
+    )
+    _filter_options(parser)
+    parser.add_argument(
+        "--max-evaluations",
+        type=int,
+        default=20_000,
+        metavar="N",
+        help="largest number of filter passes of the search (default %(default)s)",
+    )
+    parser.add_argument("--json", type=Path, metavar="FILE", help="also write the whole result as JSON")
+    parser.add_argument("--plot", type=Path, metavar="FILE.png", help="figure of the search's convergence and the NIS")
+    parser.set_defaults(run=_tune)
+
+
+def _tune(args) -> int:
+    import json
+
+    from .io.atomic import atomic_output, check_folder
+    from .io.noise import write_noise
+    from .tuning import tune
+
+    for path in (args.output, args.json, args.plot):
+        if path is not None:
+            check_folder(path)
+    if args.max_evaluations < 1:
+        raise InputError(f"--max-evaluations = {args.max_evaluations}: must be at least 1")
+    log, formulation, z = _measurements(args)
+    settings = _filter_settings(args, formulation)
+    result = tune(
+        args.model,
+        args.filter,
+        formulation,
+        t=log.t,
+        z=z,
+        u=log.u,
+        structure=args.structure,
+        max_evaluations=args.max_evaluations,
+        **settings,
+    )
+    summary = _tuning_summary(args, result)
+    for v in result.variances:
+        error = "not determined" if v["log_std"] is None else f"±{50 * v['log_std']:.1f} %"
+        print(
+            f"  {v['kind']:>11} {v['name']:<10} σ = {v['value'] ** 0.5:.4g} {v['unit']} ({error}"
+            + ("; at the edge of the search range" if v["at_bound"] else "")
+            + ")"
+        )
+    b, a = result.before, result.after
+    print(
+        f"log-likelihood {b['log_likelihood']:.2f} -> {a['log_likelihood']:.2f}; mean NIS {b['mean_nis']:.3g} -> "
+        f"{a['mean_nis']:.3g} (consistent: {a['mean_components']:.3g}); {len(result.convergence)} evaluations, "
+        f"{result.restarts} restarts" + ("" if result.converged else ", NOT converged (raise --max-evaluations)")
+    )
+    write_noise(args.output, formulation, result.Q, result.R, summary)
+    print(f"wrote {args.output}")
+    if args.json:
+        with atomic_output(args.json) as stream:
+            json.dump({**summary, "Q": result.Q.tolist(), "R": result.R.tolist()}, stream, indent=2)
+        print(f"wrote {args.json}")
+    if args.plot:
+        from .plots import plot_tuning
+
+        plot_tuning(result, args.plot)
+        print(f"wrote {args.plot}")
+    return 0
+
+
+def _tuning_summary(args, result) -> dict:
+    """What `fastarm tune` found, flat, for the noise file's [learned] table and the JSON."""
+    return {
+        "log": str(args.input),
+        "filter": args.filter,
+        "structure": args.structure,
+        "log_likelihood_before": result.before["log_likelihood"],
+        "log_likelihood_after": result.after["log_likelihood"],
+        "mean_nis_before": result.before["mean_nis"],
+        "mean_nis_after": result.after["mean_nis"],
+        "mean_nis_consistent": result.after["mean_components"],
+        "evaluations": len(result.convergence),
+        "restarts": result.restarts,
+        "converged": result.converged,
+        "hessian_positive_definite": result.hessian_positive_definite,
+        "variance": [
+            {key: v[key] for key in ("name", "kind", "unit", "initial", "value", "log_std", "at_bound")}
+            for v in result.variances
+        ],
+    }
+
+
 def _add_reproduce(commands) -> None:
     parser = commands.add_parser(
         "reproduce",
@@ -331,14 +475,17 @@ def _add_reproduce(commands) -> None:
         "report.md. fivebar-control: every five-bar tracking controller with every state source over 20 seeds and "
         "the robustness to ±10 %% model error over 100 draws, metrics.json and report.md. identification: the "
         "five-bar identification's accuracy and interval coverage over 100 seeded closed-loop logs per method, on "
-        "the paper's robot and another, metrics.json and report.md. all: every one, with "
+        "the paper's robot and another, metrics.json and report.md. tuning: Q and R learned from the log on 5 draws of "
+        "a robot ±10 %% off with an unmodelled torque, the EKF and the smoother against the paper's Q and R, "
+        "metrics.json and report.md. all: every one, with "
         "results/report.md and a self-contained results/report.html.",
     )
     parser.add_argument(
         "experiment",
-        choices=["fivebar", "par2", "fivebar-control", "identification", "all"],
+        choices=["fivebar", "par2", "fivebar-control", "identification", "tuning", "all"],
         help="which experiment (fivebar-control: the five-bar tracking loop's benchmark and robustness; "
-        "identification: the five-bar's identification from logs; all: every one, one report)",
+        "identification: the five-bar's identification from logs; tuning: Q and R learned from logs of robots "
+        "the filter does not know; all: every one, one report)",
     )
     parser.add_argument(
         "--output-dir", type=Path, default=Path("results"), help="folder to write (default %(default)s)"
@@ -348,7 +495,8 @@ def _add_reproduce(commands) -> None:
         "--quick",
         action="store_true",
         help="a quick look in a fraction of the time: fewer seeds, draws and logs (five-bar 5 seeds, five-bar "
-        "control 3 seeds and 10 draws, identification 10 logs per robot); the same figures and tables, with their "
+        "control 3 seeds and 10 draws, identification 10 logs per robot, tuning 1 draw); the same figures and "
+        "tables, with their "
         "counts stated",
     )
     parser.add_argument(
@@ -415,6 +563,16 @@ def _reproduce(args) -> int:
             f"{max(joint['B']['max_error_pct'] for joint in wls.values()):.2f} %"
         )
         sections.append(identification_study.report_markdown(result, prefix="identification/"))
+    if args.experiment in ("tuning", "all"):
+        from .experiments import tuning_study
+
+        folder = args.output_dir if args.experiment == "tuning" else args.output_dir / "tuning"
+        result = tuning_study.write(tuning_study.run(args.quick), folder)
+        print(
+            f"noise learning ({result['settings']['draws']} draws): largest RMSE ratio to the paper's Q and R "
+            + ", ".join(f"{name} {value:.2f}" for name, value in result["worst_ratio"].items())
+        )
+        sections.append(tuning_study.report_markdown(result, prefix="tuning/"))
     if args.sweep is not None:
         from .sweep_report import write as write_sweep
 

@@ -141,6 +141,28 @@ def estimate(
         estimate and standard deviation is then given the whole log, past and future rows;
         ``innovation`` and ``nis`` stay the forward pass's. See docs/estimation.md, smoothing.
     """
+    settings, arrays = _resolve(
+        model, filter, formulation, t, z, u, x0, init, P0, Q, R, alpha, beta, kappa, repair, gate, params
+    )
+    settings["smooth"] = bool(smooth)
+    out = _core.estimate(filter, formulation, **arrays, smooth=settings["smooth"])
+    settings.update(out["settings"])
+    return EstimationResult(
+        t=arrays["t"],
+        estimates=out["outputs"],
+        std=out["outputs_std"],
+        state=out["state"],
+        state_std=out["state_std"],
+        innovation=out["innovation"],
+        nis=out["nis"],
+        diagnostics=out["diagnostics"],
+        settings=settings,
+    )
+
+
+def _resolve(model, filter, formulation, t, z, u, x0, init, P0, Q, R, alpha, beta, kappa, repair, gate, params):
+    """The settings of a run with every default resolved, and the checked arrays and settings
+    the core's ``estimate`` and ``tune`` take."""
     if model not in ROBOTS:
         raise InputError(f"unknown model {model!r}; known models: {', '.join(ROBOTS)}")
     n_states = STATES.get(formulation)
@@ -162,39 +184,24 @@ def estimate(
         "repair": repair,
         "gate": None if gate is None else float(gate),
         "parameters": fivebar.parameters(params),
-        "smooth": bool(smooth),
     }
-    out = _core.estimate(
-        filter,
-        formulation,
-        t,
-        z,
-        u,
-        x0=None if x0 is None else _array("x0", x0, shape=(n_states,)),
-        p0=_covariance("P0", P0, n_states),
-        q=_covariance("Q", Q, n_states),
-        r=_covariance("R", R, MEASUREMENTS[formulation]),
-        alpha=settings["alpha"],
-        beta=settings["beta"],
-        kappa=settings["kappa"],
-        repair=repair,
-        initialisation=init,
-        gate=settings["gate"],
-        parameters=settings["parameters"],
-        smooth=settings["smooth"],
-    )
-    settings.update(out["settings"])
-    return EstimationResult(
-        t=t,
-        estimates=out["outputs"],
-        std=out["outputs_std"],
-        state=out["state"],
-        state_std=out["state_std"],
-        innovation=out["innovation"],
-        nis=out["nis"],
-        diagnostics=out["diagnostics"],
-        settings=settings,
-    )
+    arrays = {
+        "t": t,
+        "z": z,
+        "u": u,
+        "x0": None if x0 is None else _array("x0", x0, shape=(n_states,)),
+        "p0": _covariance("P0", P0, n_states),
+        "q": _covariance("Q", Q, n_states),
+        "r": _covariance("R", R, MEASUREMENTS[formulation]),
+        "alpha": settings["alpha"],
+        "beta": settings["beta"],
+        "kappa": settings["kappa"],
+        "repair": repair,
+        "initialisation": init,
+        "gate": settings["gate"],
+        "parameters": settings["parameters"],
+    }
+    return settings, arrays
 
 
 def _array(name: str, value, ndim: int | None = None, shape: tuple | None = None) -> np.ndarray:

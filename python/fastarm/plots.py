@@ -412,3 +412,65 @@ def _plot_intervals(axis, entries: dict, given: dict, title: str) -> None:
     axis.set_yscale("symlog", linthresh=0.1)
     axis.legend(loc="upper right", fontsize=8)
     axis.grid(alpha=0.3, which="both")
+
+
+def plot_tuning(result, path) -> None:
+    """`fastarm tune`: the search's best −ln L against the evaluations (above the optimum, log
+    scale), and each standard deviation learned against its start, with its 95 % interval."""
+    figure, (search, values) = plt.subplots(1, 2, figsize=(12, 4.5), constrained_layout=True)
+    best = np.asarray(result.convergence)
+    above = best - best[-1]
+    finite = np.isfinite(above) & (above > 0)
+    search.semilogy(np.arange(1, best.size + 1)[finite], above[finite], lw=1.2)
+    search.set_xlabel("likelihood evaluations")
+    search.set_ylabel("best −ln L − final")
+    search.set_title(f"search: {best.size} evaluations, {result.restarts} restarts")
+    search.grid(alpha=0.3, which="both")
+    names = [f"{v['name']} [{v['unit']}]" for v in result.variances]
+    learned = np.sqrt([v["value"] for v in result.variances])
+    start = np.sqrt([v["initial"] for v in result.variances])
+    # A standard error s of ln σ² is s/2 of ln σ: the interval is σ·exp(±1.96 s/2).
+    spread = np.exp(1.96 * np.array([v["log_std"] or 0.0 for v in result.variances]) / 2)
+    rows = np.arange(len(names))
+    values.scatter(start / learned, rows, marker="x", color="0.5", label="start")
+    values.errorbar(np.ones_like(learned), rows, xerr=[1 - 1 / spread, spread - 1], fmt="o", label="learned, 95 %")
+    values.set_xscale("log")
+    values.set_yticks(rows, names, fontsize=8)
+    values.invert_yaxis()
+    values.set_xlabel("standard deviation / learned value")
+    b, a = result.before, result.after
+    values.set_title(
+        f"ln L {b['log_likelihood']:.1f} → {a['log_likelihood']:.1f}, mean NIS {b['mean_nis']:.2f} → "
+        f"{a['mean_nis']:.2f} ({a['mean_components']:.0f} consistent)",
+        fontsize=9,
+    )
+    values.legend(fontsize=8)
+    values.grid(alpha=0.3, which="both")
+    save_figure(figure, path)
+
+
+def plot_tuning_study(simulation: FiveBarSimulation, runs: dict, tuning, path) -> None:
+    """The noise-learning study's first draw: link acceleration and jerk of both joints, truth
+    against the filter with the paper's Q and R, with the learned ones and smoothed, over 1 to
+    5 s; the title gives the likelihood before and after."""
+    figure, axes = plt.subplots(2, 2, figsize=(12, 7), sharex=True, constrained_layout=True)
+    shown = (simulation.t >= 1.0) & (simulation.t <= 5.0)
+    t = simulation.t[shown]
+    for column, joint in enumerate((1, 2)):
+        for row, (prefix, label, unit) in enumerate(_LINK_ROWS[2:]):
+            axis = axes[row, column]
+            name = f"{prefix}{joint}"
+            axis.plot(t, simulation.true(name)[shown], color="k", lw=1.6, label="truth")
+            for (variant, result), style in zip(runs.items(), ("-", "--", "-"), strict=True):
+                axis.plot(t, result.estimate(name)[shown], style, lw=1.0, label=variant)
+            axis.set_ylabel(f"{label} {joint} [{unit}]")
+            axis.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=8)
+    for axis in axes[-1]:
+        axis.set_xlabel("t [s]")
+    b, a = tuning.before, tuning.after
+    figure.suptitle(
+        f"Q and R learned from the log: ln L {b['log_likelihood']:.0f} → {a['log_likelihood']:.0f}, mean NIS "
+        f"{b['mean_nis']:.2f} → {a['mean_nis']:.2f} ({a['mean_components']:.0f} if consistent)"
+    )
+    save_figure(figure, path)

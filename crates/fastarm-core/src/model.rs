@@ -19,6 +19,17 @@ pub struct Quantity {
     pub description: &'static str,
 }
 
+/// An unmodelled generalised force: it enters the time derivative of one state (a velocity,
+/// as an acceleration) and is what the `physical` noise structure of
+/// [`crate::estimate::tuning`] puts process noise on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Disturbance {
+    /// Name, unit (of the acceleration it causes, held over a filter step) and meaning.
+    pub quantity: Quantity,
+    /// The state whose time derivative it disturbs.
+    pub state: usize,
+}
+
 /// A continuous-time model `x' = f(x, u)`, `z = h(x)`, with additive noise in discrete time.
 ///
 /// `f` and `h` are generic over the scalar so that dual numbers flow through them; they must
@@ -41,6 +52,9 @@ pub trait Model<const NX: usize, const NU: usize, const NZ: usize>: Sync {
     /// For each measurement, the state it measures directly (`h` picks that state out), if
     /// any: what [`crate::estimate::engine::Initialisation::FirstMeasurement`] replaces in x̂₀.
     const MEASURED_STATES: [Option<usize>; NZ] = [None; NZ];
+    /// Where unmodelled forces act (e.g. a torque on each body): the `physical` process noise
+    /// structure. None unless a model says so.
+    const DISTURBANCES: &'static [Disturbance] = &[];
 
     /// Continuous dynamics `f(x, u)`: the time derivative of the state.
     fn dynamics<T: Real>(&self, x: &SVector<T, NX>, u: &SVector<f64, NU>) -> SVector<T, NX>;

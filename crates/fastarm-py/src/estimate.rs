@@ -3,6 +3,7 @@
 
 use fastarm_core::estimate::registry::FORMULATIONS;
 use fastarm_core::estimate::run::{EstimationRun, Log, run, run_smoothed};
+use fastarm_core::estimate::tuning::{NoiseStructure, TuningOptions};
 use fastarm_core::estimate::{
     EstimationModel, EstimatorSpec, FilterKind, Initialisation, InnovationGate, RepairPolicy, UnscentedScaling,
 };
@@ -20,6 +21,8 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(repair_policies, m)?)?;
     m.add_function(wrap_pyfunction!(initialisations, m)?)?;
     m.add_function(wrap_pyfunction!(estimate, m)?)?;
+    m.add_function(wrap_pyfunction!(tune, m)?)?;
+    m.add_function(wrap_pyfunction!(noise_structures, m)?)?;
     let UnscentedScaling { alpha, beta, kappa } = UnscentedScaling::PAPER;
     m.add("UNSCENTED_SCALING", (alpha, beta, kappa))?;
     Ok(())
@@ -35,6 +38,12 @@ fn filters() -> Vec<(&'static str, &'static str)> {
 #[pyfunction]
 fn formulations() -> Vec<(&'static str, &'static str, usize, usize, &'static str)> {
     FORMULATIONS.iter().map(|f| (f.robot, f.name, f.states, f.measurements, f.description)).collect()
+}
+
+/// The noise structures' names, the default first.
+#[pyfunction]
+fn noise_structures() -> Vec<&'static str> {
+    NoiseStructure::ALL.iter().map(|s| s.name()).collect()
 }
 
 /// The repair policies' names.
@@ -79,22 +88,12 @@ fn estimate<'py>(
     parameters: Option<&Bound<'py, PyDict>>,
     smooth: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let p: FiveBarParameters = crate::convert::parameters(py, None, parameters)?;
-    let robot = fastarm_core::models::fivebar::FiveBar::new(p).py(py)?;
-    let model = EstimationModel::fivebar(formulation, robot).py(py)?;
+    let model = fivebar_model(py, formulation, parameters)?;
     let (x0, p0, q, r) =
         (x0.map(|a| a.as_array().to_vec()), p0.map(|a| flat(&a)), q.map(|a| flat(&a)), r.map(|a| flat(&a)));
-    let spec = EstimatorSpec {
-        filter: FilterKind::by_name(filter).py(py)?,
-        initial_state: x0.as_deref(),
-        initial_covariance: p0.as_deref(),
-        process_noise: q.as_deref(),
-        measurement_noise: r.as_deref(),
-        scaling: UnscentedScaling { alpha, beta, kappa },
-        repair: RepairPolicy::by_name(repair).py(py)?,
-        innovation_gate: gate.map(InnovationGate::new),
-        initialisation: Initialisation::by_name(initialisation).py(py)?,
-    };
+    let covariances = Covariances { x0: x0.as_deref(), p0: p0.as_deref(), q: q.as_deref(), r: r.as_deref() };
+    let options = Options { filter, alpha, beta, kappa, repair, initialisation, gate };
+    let spec = options.spec(py, &covariances)?;
     let mut estimator = model.build(&spec).py(py)?;
     let (times, measurements, inputs) = (t.as_array().to_vec(), flat(&z), flat(&u));
     let log = Log { times: &times, measurements: &measurements, inputs: &inputs };
@@ -110,6 +109,131 @@ fn estimate<'py>(
     resolved.set_item("R", to_matrix(py, settings.measurement_noise, dims.measurements)?)?;
     packed.set_item("settings", resolved)?;
     Ok(packed)
+}
+
+/// Learns Q and R from the log `(t, z, u)` for `filter` on the five-bar `formulation`, in
+/// `structure` (`physical` or `diagonal`), starting from `q` and `r` (`None`: the paper's);
+/// the other settings as for `estimate`. Returns the learned variances with their standard
+/// errors, Q, R, the fit before and after, and the search's record.
+#[pyfunction]
+#[pyo3(signature = (
+    filter, formulation, t, z, u, *, structure, x0=None, p0=None, q=None, r=None, alpha, beta, kappa, repair,
+    initialisation, gate=None, parameters=None, max_evaluations, tolerance
+))]
+#[allow(clippy::too_many_arguments)]
+fn tune<'py>(
+    py: Python<'py>,
+    filter: &str,
+    formulation: &str,
+    t: PyReadonlyArray1<'py, f64>,
+    z: PyReadonlyArray2<'py, f64>,
+    u: PyReadonlyArray2<'py, f64>,
+    structure: &str,
+    x0: Option<PyReadonlyArray1<'py, f64>>,
+    p0: Option<PyReadonlyArray2<'py, f64>>,
+    q: Option<PyReadonlyArray2<'py, f64>>,
+    r: Option<PyReadonlyArray2<'py, f64>>,
+    alpha: f64,
+    beta: f64,
+    kappa: f64,
+    repair: &str,
+    initialisation: &str,
+    gate: Option<f64>,
+    parameters: Option<&Bound<'py, PyDict>>,
+    max_evaluations: usize,
+    tolerance: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let model = fivebar_model(py, formulation, parameters)?;
+    let structure = NoiseStructure::by_name(structure).py(py)?;
+    let (x0, p0, q, r) =
+        (x0.map(|a| a.as_array().to_vec()), p0.map(|a| flat(&a)), q.map(|a| flat(&a)), r.map(|a| flat(&a)));
+    let covariances = Covariances { x0: x0.as_deref(), p0: p0.as_deref(), q: q.as_deref(), r: r.as_deref() };
+    let options = Options { filter, alpha, beta, kappa, repair, initialisation, gate };
+    let spec = options.spec(py, &covariances)?;
+    let (times, measurements, inputs) = (t.as_array().to_vec(), flat(&z), flat(&u));
+    let log = Log { times: &times, measurements: &measurements, inputs: &inputs };
+    let search = TuningOptions { max_evaluations, tolerance };
+    let tuned = py.detach(|| model.tune(&spec, structure, &log, &search)).py(py)?;
+    let dims = model.formulation();
+    let result = PyDict::new(py);
+    let variances = tuned
+        .variances
+        .iter()
+        .map(|v| {
+            let entry = PyDict::new(py);
+            entry.set_item("name", v.term.quantity.name)?;
+            entry.set_item("unit", v.term.quantity.unit)?;
+            entry.set_item("description", v.term.quantity.description)?;
+            entry.set_item("kind", if v.term.measurement { "measurement" } else { "process" })?;
+            entry.set_item("initial", v.initial)?;
+            entry.set_item("value", v.value)?;
+            // None where the log does not determine it (JSON has no NaN).
+            entry.set_item("log_std", v.log_standard_error.is_finite().then_some(v.log_standard_error))?;
+            entry.set_item("at_bound", v.at_bound)?;
+            Ok(entry)
+        })
+        .collect::<PyResult<Vec<_>>>()?;
+    result.set_item("variances", variances)?;
+    result.set_item("Q", to_matrix(py, tuned.process_noise, dims.states)?)?;
+    result.set_item("R", to_matrix(py, tuned.measurement_noise, dims.measurements)?)?;
+    for (name, fit) in [("before", tuned.before), ("after", tuned.after)] {
+        let entry = PyDict::new(py);
+        entry.set_item("log_likelihood", fit.log_likelihood)?;
+        entry.set_item("mean_nis", fit.mean_nis)?;
+        entry.set_item("mean_components", fit.mean_components)?;
+        entry.set_item("rows", fit.rows)?;
+        result.set_item(name, entry)?;
+    }
+    result.set_item("convergence", PyArray1::from_vec(py, tuned.convergence))?;
+    result.set_item("restarts", tuned.restarts)?;
+    result.set_item("converged", tuned.converged)?;
+    result.set_item("hessian_positive_definite", tuned.hessian_positive_definite)?;
+    Ok(result)
+}
+
+fn fivebar_model(
+    py: Python<'_>,
+    formulation: &str,
+    parameters: Option<&Bound<'_, PyDict>>,
+) -> PyResult<EstimationModel> {
+    let p: FiveBarParameters = crate::convert::parameters(py, None, parameters)?;
+    let robot = fastarm_core::models::fivebar::FiveBar::new(p).py(py)?;
+    EstimationModel::fivebar(formulation, robot).py(py)
+}
+
+/// x̂₀ and the covariances of a spec, flat row-major (`None`: the formulation's default).
+struct Covariances<'a> {
+    x0: Option<&'a [f64]>,
+    p0: Option<&'a [f64]>,
+    q: Option<&'a [f64]>,
+    r: Option<&'a [f64]>,
+}
+
+/// A spec's names and numbers as Python passes them.
+struct Options<'a> {
+    filter: &'a str,
+    alpha: f64,
+    beta: f64,
+    kappa: f64,
+    repair: &'a str,
+    initialisation: &'a str,
+    gate: Option<f64>,
+}
+
+impl Options<'_> {
+    fn spec<'c>(&self, py: Python<'_>, covariances: &Covariances<'c>) -> PyResult<EstimatorSpec<'c>> {
+        Ok(EstimatorSpec {
+            filter: FilterKind::by_name(self.filter).py(py)?,
+            initial_state: covariances.x0,
+            initial_covariance: covariances.p0,
+            process_noise: covariances.q,
+            measurement_noise: covariances.r,
+            scaling: UnscentedScaling { alpha: self.alpha, beta: self.beta, kappa: self.kappa },
+            repair: RepairPolicy::by_name(self.repair).py(py)?,
+            innovation_gate: self.gate.map(InnovationGate::new),
+            initialisation: Initialisation::by_name(self.initialisation).py(py)?,
+        })
+    }
 }
 
 fn pack<'py>(

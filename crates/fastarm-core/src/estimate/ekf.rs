@@ -245,6 +245,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> Filter<NX, NU, NZ> for E
             innovation: mask.report_vector(&innovation),
             innovation_covariance: mask.report_matrix(&gain.innovation_covariance),
             normalised_innovation_squared: gain.normalised_innovation_squared,
+            log_determinant: gain.log_determinant,
             rows_used: mask.rows,
             rejected,
         })

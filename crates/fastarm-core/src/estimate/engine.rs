@@ -334,6 +334,8 @@ pub struct StepSummary {
     pub time: f64,
     /// Normalised innovation squared over the available components; NaN if skipped.
     pub normalised_innovation_squared: f64,
+    /// `ln det S` over the available components; NaN if skipped.
+    pub log_determinant: f64,
     /// Measurement components used; 0 if the update was skipped.
     pub rows_used: usize,
     /// Components the innovation gate rejected.
@@ -567,6 +569,7 @@ fn summary<const NU: usize, const NZ: usize>(row: &Row<NU, NZ>) -> StepSummary {
     StepSummary {
         time: row.time,
         normalised_innovation_squared: row.report.normalised_innovation_squared,
+        log_determinant: row.report.log_determinant,
         rows_used: row.report.rows_used,
         rejected: row.report.rejected,
     }

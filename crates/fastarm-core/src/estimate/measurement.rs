@@ -173,6 +173,10 @@ pub struct UpdateReport<const NZ: usize> {
     /// Normalised innovation squared `νᵀ S⁻¹ ν` over the available components; NaN if the
     /// update was skipped.
     pub normalised_innovation_squared: f64,
+    /// `ln det S` over the available components (the identity block of the missing ones adds
+    /// nothing); NaN if the update was skipped. With the NIS it gives the innovation's Gaussian
+    /// log-likelihood `−½ (NIS + ln det S + m ln 2π)`.
+    pub log_determinant: f64,
     /// Number of measurement components used; 0 if the update was skipped.
     pub rows_used: usize,
     /// Number of components the innovation gate rejected as outliers (reported as missing).
@@ -186,6 +190,7 @@ impl<const NZ: usize> UpdateReport<NZ> {
             innovation: SVector::repeat(f64::NAN),
             innovation_covariance: SMatrix::repeat(f64::NAN),
             normalised_innovation_squared: f64::NAN,
+            log_determinant: f64::NAN,
             rows_used: 0,
             rejected,
         }
@@ -206,6 +211,8 @@ pub(crate) struct Correction<const NX: usize, const NZ: usize> {
     pub innovation_covariance: SMatrix<f64, NZ, NZ>,
     /// `νᵀ S⁻¹ ν`.
     pub normalised_innovation_squared: f64,
+    /// `ln det S`.
+    pub log_determinant: f64,
     /// The repair of `S`, if any.
     pub repair: Option<Repair>,
 }
@@ -223,10 +230,13 @@ pub(crate) fn correction<const NX: usize, const NZ: usize>(
     // S is symmetric, so Kᵀ = S⁻¹ Cᵀ.
     let gain = factorisation.cholesky.solve(&cross_covariance.transpose()).transpose();
     let normalised_innovation_squared = innovation.dot(&factorisation.cholesky.solve(innovation));
+    // S = L Lᵀ: ln det S = 2 Σ ln L_ii (the diagonal of the factor is valid in l_dirty).
+    let log_determinant = 2.0 * factorisation.cholesky.l_dirty().diagonal().iter().map(|d| d.ln()).sum::<f64>();
     Ok(Correction {
         gain,
         innovation_covariance: factorisation.matrix,
         normalised_innovation_squared,
+        log_determinant,
         repair: factorisation.repair,
     })
 }

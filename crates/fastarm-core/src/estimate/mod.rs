@@ -31,6 +31,7 @@ pub mod sigma_points;
 pub mod smoother;
 pub mod statistics;
 pub mod symmetric;
+pub mod tuning;
 pub mod ukf;
 pub mod ukf_additive;
 mod unscented;

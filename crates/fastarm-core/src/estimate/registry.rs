@@ -14,6 +14,8 @@ use nalgebra::{SMatrix, SVector};
 use crate::error::{Error, EstimationError};
 use crate::estimate::ekf::Iteration;
 use crate::estimate::engine::{Estimator, Initialisation, OnlineEstimator};
+use crate::estimate::run::Log;
+use crate::estimate::tuning::{self, NoiseStructure, Tuned, TuningOptions};
 use crate::estimate::{
     AdditiveUnscentedKalmanFilter, ExtendedKalmanFilter, Filter, FilterSettings, InnovationGate, RepairPolicy,
     UnscentedKalmanFilter, UnscentedScaling,
@@ -204,6 +206,29 @@ impl EstimationModel {
             Self::FiveBarPaper(model) => of(model, state, input),
             Self::FiveBarConsistent(model) => of(model, state, input),
             Self::FiveBarEncoders(model) => of(model, state, input),
+        }
+    }
+
+    /// Learns Q and R from `log` for the filter `spec` asks for, in `structure`, starting from
+    /// `spec`'s Q and R ([`crate::estimate::tuning`]); `spec`'s other settings stay.
+    ///
+    /// # Errors
+    /// As [`EstimationModel::build`] and [`tuning::tune_model`].
+    pub fn tune(
+        &self,
+        spec: &EstimatorSpec<'_>,
+        structure: NoiseStructure,
+        log: &Log<'_>,
+        options: &TuningOptions,
+    ) -> Result<Tuned, Error> {
+        let build = |q: &[f64], r: &[f64]| {
+            self.build(&EstimatorSpec { process_noise: Some(q), measurement_noise: Some(r), ..*spec })
+        };
+        let base = self.build(spec)?;
+        match self {
+            Self::FiveBarPaper(model) => tuning::tune_model(model, base, &build, structure, log, options),
+            Self::FiveBarConsistent(model) => tuning::tune_model(model, base, &build, structure, log, options),
+            Self::FiveBarEncoders(model) => tuning::tune_model(model, base, &build, structure, log, options),
         }
     }
 

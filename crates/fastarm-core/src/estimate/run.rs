@@ -109,7 +109,7 @@ pub fn run_smoothed(estimator: &mut dyn OnlineEstimator, log: &Log<'_>) -> Resul
     result
 }
 
-fn check_log(log: &Log<'_>, measurements: usize, inputs: usize) -> Result<(), Error> {
+pub(crate) fn check_log(log: &Log<'_>, measurements: usize, inputs: usize) -> Result<(), Error> {
     let rows = log.times.len();
     if log.measurements.len() != rows * measurements || log.inputs.len() != rows * inputs {
         return Err(DataError::Input(format!(

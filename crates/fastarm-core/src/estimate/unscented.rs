@@ -165,6 +165,7 @@ pub(crate) fn unscented_update<const NX: usize, const NZ: usize, const S: usize>
         innovation: mask.report_vector(&innovation),
         innovation_covariance: mask.report_matrix(&gain.innovation_covariance),
         normalised_innovation_squared: gain.normalised_innovation_squared,
+        log_determinant: gain.log_determinant,
         rows_used: mask.rows,
         rejected,
     };

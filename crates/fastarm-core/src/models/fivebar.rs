@@ -16,7 +16,7 @@ use nalgebra::{SMatrix, SVector};
 
 use crate::error::{Error, ParameterError};
 use crate::integrate::discrete_jacobian;
-use crate::model::{Model, Outputs, Quantity};
+use crate::model::{Disturbance, Model, Outputs, Quantity};
 use crate::parameters::{ParameterInfo, ParameterSet, Sign, check_each};
 use crate::scalar::Real;
 
@@ -425,6 +425,32 @@ const MEASUREMENTS: [Quantity; 4] =
 /// formulations.
 const MEASURED_STATES: [Option<usize>; 4] = [Some(0), Some(1), Some(4), Some(5)];
 
+const fn disturbance(state: usize, name: &'static str, unit: &'static str, description: &'static str) -> Disturbance {
+    Disturbance { quantity: q(name, unit, description), state }
+}
+
+/// An unmodelled torque on each link and each motor, as the acceleration it causes: what a
+/// parameter error or a torque disturbance does to the physical states.
+const TORQUE_DISTURBANCES: [Disturbance; 4] = [
+    disturbance(4, "w_l1", "rad/s^2", "unmodelled torque on link 1, per unit inertia"),
+    disturbance(5, "w_l2", "rad/s^2", "unmodelled torque on link 2, per unit inertia"),
+    disturbance(6, "w_m1", "rad/s^2", "unmodelled torque on motor 1, per unit inertia"),
+    disturbance(7, "w_m2", "rad/s^2", "unmodelled torque on motor 2, per unit inertia"),
+];
+
+/// The paper's model adds random walks on its acceleration and jerk integrators (x9..x12), the
+/// only process noise that reaches them apart from what x1..x8 carry.
+const PAPER_DISTURBANCES: [Disturbance; 8] = [
+    TORQUE_DISTURBANCES[0],
+    TORQUE_DISTURBANCES[1],
+    TORQUE_DISTURBANCES[2],
+    TORQUE_DISTURBANCES[3],
+    disturbance(8, "w_ddq_l1", "rad/s^3", "random walk of the link 1 acceleration state"),
+    disturbance(9, "w_ddq_l2", "rad/s^3", "random walk of the link 2 acceleration state"),
+    disturbance(10, "w_dddq_l1", "rad/s^4", "random walk of the link 1 jerk state"),
+    disturbance(11, "w_dddq_l2", "rad/s^4", "random walk of the link 2 jerk state"),
+];
+
 /// Measurement `[E (3.5)]`: link angles and link velocities.
 fn measure_links<T: Real, const N: usize>(x: &SVector<T, N>) -> SVector<T, 4> {
     SVector::from([x[0], x[1], x[4], x[5]])
@@ -446,6 +472,7 @@ impl Model<12, 2, 4> for FiveBarPaper {
     /// `x9..x12` are driven by `x1..x8` and never feed back `[E (2.5)]`.
     const DRIVING_STATES: usize = 8;
     const MEASURED_STATES: [Option<usize>; 4] = MEASURED_STATES;
+    const DISTURBANCES: &'static [Disturbance] = &PAPER_DISTURBANCES;
 
     /// `x9..x12` are driven by `x1..x8` and never feed back: exactly (2.5) as printed.
     fn dynamics<T: Real>(&self, x: &SVector<T, 12>, u: &SVector<f64, 2>) -> SVector<T, 12> {
@@ -493,6 +520,7 @@ impl Model<8, 2, 4> for FiveBarConsistent {
         FIVEBAR_QUANTITIES[7],
     ];
     const MEASURED_STATES: [Option<usize>; 4] = MEASURED_STATES;
+    const DISTURBANCES: &'static [Disturbance] = &TORQUE_DISTURBANCES;
     const INPUTS: [Quantity; 2] = INPUTS;
     const MEASUREMENTS: [Quantity; 4] = MEASUREMENTS;
 
@@ -527,6 +555,7 @@ impl Model<8, 2, 6> for FiveBarEncoders {
     const NAME: &'static str = "fivebar-encoders";
     const STATES: [Quantity; 8] = <FiveBarConsistent as Model<8, 2, 4>>::STATES;
     const MEASURED_STATES: [Option<usize>; 6] = [Some(0), Some(1), Some(2), Some(3), Some(4), Some(5)];
+    const DISTURBANCES: &'static [Disturbance] = &TORQUE_DISTURBANCES;
     const INPUTS: [Quantity; 2] = INPUTS;
     const MEASUREMENTS: [Quantity; 6] = [
         FIVEBAR_QUANTITIES[0],
