@@ -732,6 +732,45 @@ CATALOGUE: list[Case] = [
         "goes after '=': --q-diag=-1,...",
         usage=True,
     ),
+    # noise settings and sensor faults
+    cli(
+        "a time ≤ 0",
+        ["estimate", "{log}", "--q-period", "0", "--output", "{output}"],
+        "process noise period = 0 s: must be a positive time",
+    ),
+    cli(
+        "a time ≤ 0",
+        ["estimate", "{log}", "--stuck-after=-1", "--output", "{output}"],
+        "--stuck-after = -1.0: must be a time in s, or 0 for no detection",
+    ),
+    cli(
+        "unknown key in a settings file",
+        ["estimate", "{log}", "--noise", "{tmp}/noise.toml", "--output", "{output}"],
+        "unknown key(s) proces_noise",
+        setup=lambda tmp: (tmp / "noise.toml").write_text('formulation = "consistent"\nproces_noise = [[1.0]]\n'),
+    ),
+    cli(
+        "wrong shape",
+        ["estimate", "{log}", "--noise", "{tmp}/noise.toml", "--output", "{output}"],
+        "Q must have shape (8, 8) or (8,), found (2, 2)",
+        setup=lambda tmp: (tmp / "noise.toml").write_text(
+            'formulation = "consistent"\nprocess_noise = [[1.0, 0.0], [0.0, 1.0]]\n'
+        ),
+    ),
+    cli(
+        "settings that contradict each other",
+        ["estimate", "{log}", "--noise", "{tmp}/noise.toml", "--q-diag", "1,1,1,1,1,1,1,1", "--output", "{output}"],
+        "--noise gives the covariances: leave out --q-diag",
+        setup=lambda tmp: (tmp / "noise.toml").write_text(
+            'formulation = "consistent"\nprocess_noise_diagonal = [1.0]\n'
+        ),
+    ),
+    cli(
+        "work beyond a stated limit",
+        ["tune", "{log}", "--max-evaluations", "0", "--output", "{output}"],
+        "--max-evaluations = 0: must be at least 1",
+        output="noise.toml",
+    ),
     # five-bar tracking control
     cli(
         "unknown controller name",

@@ -72,18 +72,24 @@ def test_missing_cells_degrade_gracefully(scenario):
 
 
 def test_after_a_stuck_encoder_the_gate_reopens_and_the_filter_reacquires(scenario):
-    # A stuck encoder drifts away slowly, so the gate cannot tell it from a slow motion: the
-    # estimate follows it (6.3 rad off after 2 s). When the encoder works again every good
-    # reading looks like an outlier; a hard gate would lock out for good. It re-opens after 10
-    # rejections in a row (measured: re-acquired 0.2 s after the fault).
+    # Without stuck detection a stuck encoder drifts away slowly, so the gate cannot tell it from
+    # a slow motion: the estimate follows it (6.3 rad off after 2 s). When the encoder works
+    # again every good reading looks like an outlier; a hard gate would lock out for good. It
+    # re-opens after 10 rejections in a row (measured: re-acquired 0.2 s after the fault).
     z = scenario.measurements.copy()
     stuck = (scenario.t > 4.0) & (scenario.t < 6.0)
     z[stuck, 0] = z[np.argmax(stuck), 0]
-    gated = fastarm.estimate("fivebar", "ekf", "consistent", t=scenario.t, z=z, gate=25.0)
-    assert gated.diagnostics["rejected_components"] >= 10 and gated.diagnostics["gate_reopenings"] >= 1
     after = scenario.t > 6.5
+    gated = fastarm.estimate("fivebar", "ekf", "consistent", t=scenario.t, z=z, gate=25.0, stuck_after=None)
+    assert gated.diagnostics["rejected_components"] >= 10 and gated.diagnostics["gate_reopenings"] >= 1
     error = np.abs(gated.estimate("q_l1")[after] - scenario.true("q_l1")[after])
     assert np.max(error) < 0.3, "the filter re-acquires once the encoder works again"
+    # With the detection (the default) the stuck channel is not fused at all: the gate has
+    # nothing to reject and the estimate never leaves the robot (tests/test_stuck_sensor.py).
+    detected = fastarm.estimate("fivebar", "ekf", "consistent", t=scenario.t, z=z, gate=25.0)
+    assert detected.diagnostics["stuck_episodes"] == 1 and detected.diagnostics["gate_reopenings"] == 0
+    during = (scenario.t > 4.0) & (scenario.t < 6.5)
+    assert np.max(np.abs(detected.estimate("q_l1")[during] - scenario.true("q_l1")[during])) < 1.0
 
 
 def test_a_bad_gate_is_an_input_error(scenario):

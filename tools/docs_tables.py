@@ -657,6 +657,18 @@ def tuning_study() -> str:
     return "\n\n".join([caption, table(header, rows), source("tuning/metrics.json")])
 
 
+def stream_benchmark() -> str:
+    r = load("stream_benchmark.json")
+    header = ["rows", "filter", "`fastarm estimate` Parquet → Parquet", "`fastarm.estimate` in memory, scaled",
+              "ratio (target ≤ 2.5)", "peak memory (target ≤ 400 MB)"]
+    rows = [[f"{r['rows']:,}", r["filter"], f"{fixed(r['command_s'], 1)} s",
+             f"{fixed(r['in_memory_scaled_s'], 1)} s (from {r['in_memory_slice_rows']:,} rows)",
+             number(r["ratio"], 2), f"{fixed(r['peak_memory_mb'], 0)} MB"]]
+    caption = (f"`tools/stream_benchmark.py`, one sitting on {r['machine']}: the whole command (read, filter, "
+               "write) against the same filter on rows already in memory.")
+    return "\n\n".join([caption, table(header, rows), source("stream_benchmark.json")])
+
+
 TABLES = {
     "fivebar-rmse": fivebar_rmse,
     "fivebar-ratios": fivebar_ratios,
@@ -680,6 +692,7 @@ TABLES = {
     "identification-validation": identification_validation,
     "identification-par2": identification_par2,
     "tuning-study": tuning_study,
+    "stream-benchmark": stream_benchmark,
 }
 
 

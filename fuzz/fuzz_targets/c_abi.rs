@@ -193,7 +193,7 @@ fuzz_target!(|session: Session| {
     // SAFETY: filled by default_config.
     let mut config = unsafe { config.assume_init() };
     // Registry names by index; one past the last gives NULL.
-    config.filter = fastarm_filter_name(usize::from(c.filter % 4));
+    config.filter = fastarm_filter_name(usize::from(c.filter % 7));
     config.formulation = fastarm_formulation_name(usize::from(c.formulation % 3));
     config.repair = fastarm_repair_name(usize::from(c.repair % 5));
     for (slot, value) in [

@@ -40,10 +40,11 @@ __all__ = [
     "formulations",
     "repair_policies",
     "initialisations",
-    "estimate",
+    "OnlineEstimator",
     "tune",
     "noise_structures",
     "UNSCENTED_SCALING",
+    "STUCK_DETECTION",
     "par2_parameter_table",
     "par2_parameters",
     "par2_trajectory_defaults",
@@ -62,6 +63,7 @@ __all__ = [
 __version__: str
 MAX_SAMPLES: int
 UNSCENTED_SCALING: tuple[float, float, float]
+STUCK_DETECTION: tuple[float, float]
 
 # Five-bar -------------------------------------------------------------------------------------
 
@@ -77,6 +79,7 @@ class _Estimate(TypedDict):
     outputs_std: NDArray[np.float64]
     innovation: NDArray[np.float64]
     nis: NDArray[np.float64]
+    stuck: NDArray[np.uint32]
     # repairs, skipped_updates, rejected_components, gate_reopenings and the three
     # *_covariance_repairs are counts; largest_correction is a float.
     diagnostics: dict[str, int | float]
@@ -175,26 +178,33 @@ def formulations() -> list[tuple[str, str, int, int, str]]: ...
 def repair_policies() -> list[str]: ...
 def initialisations() -> list[str]: ...
 def noise_structures() -> list[str]: ...
-def estimate(
-    filter: str,
-    formulation: str,
-    t: NDArray[np.float64],
-    z: NDArray[np.float64],
-    u: NDArray[np.float64],
-    *,
-    x0: NDArray[np.float64] | None = None,
-    p0: NDArray[np.float64] | None = None,
-    q: NDArray[np.float64] | None = None,
-    r: NDArray[np.float64] | None = None,
-    alpha: float,
-    beta: float,
-    kappa: float,
-    repair: str,
-    initialisation: str,
-    gate: float | None = None,
-    parameters: dict[str, float] | None = None,
-    smooth: bool = False,
-) -> _Estimate: ...
+
+@final
+class OnlineEstimator:
+    def __new__(
+        cls,
+        filter: str,
+        formulation: str,
+        *,
+        x0: NDArray[np.float64] | None = None,
+        p0: NDArray[np.float64] | None = None,
+        q: NDArray[np.float64] | None = None,
+        r: NDArray[np.float64] | None = None,
+        q_period: float | None = None,
+        alpha: float,
+        beta: float,
+        kappa: float,
+        repair: str,
+        initialisation: str,
+        gate: float | None = None,
+        stuck: tuple[float, float] | None = None,
+        parameters: dict[str, float] | None = None,
+    ) -> OnlineEstimator: ...
+    def run(
+        self, t: NDArray[np.float64], z: NDArray[np.float64], u: NDArray[np.float64], *, smooth: bool = False
+    ) -> _Estimate: ...
+    def settings(self) -> dict[str, Any]: ...
+
 def tune(
     filter: str,
     formulation: str,
@@ -207,12 +217,14 @@ def tune(
     p0: NDArray[np.float64] | None = None,
     q: NDArray[np.float64] | None = None,
     r: NDArray[np.float64] | None = None,
+    q_period: float | None = None,
     alpha: float,
     beta: float,
     kappa: float,
     repair: str,
     initialisation: str,
     gate: float | None = None,
+    stuck: tuple[float, float] | None = None,
     parameters: dict[str, float] | None = None,
     max_evaluations: int,
     tolerance: float,

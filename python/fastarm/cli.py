@@ -228,7 +228,7 @@ def _add_estimate(commands) -> None:
         type=Path,
         metavar="NOISE.toml",
         help="Q and R (and P0 if it gives one) from a noise file, e.g. written by `fastarm tune`; "
-        "not with --q-diag, --r-diag or --p0-diag",
+        "not with --q-diag, --q-period, --r-diag or --p0-diag",
     )
     parser.add_argument(
         "--smooth",
@@ -259,7 +259,18 @@ def _filter_options(parser: argparse.ArgumentParser) -> None:
         default="paper",
         help="initial state: the paper's x0 or the first measurement (default %(default)s)",
     )
-    parser.add_argument("--q-diag", type=_diagonal, metavar="V,V,...", help="diagonal of Q (12 or 8 values)")
+    parser.add_argument(
+        "--q-diag",
+        type=_diagonal,
+        metavar="V,V,...",
+        help="diagonal of Q (12 or 8 values), the process noise over --q-period",
+    )
+    parser.add_argument(
+        "--q-period",
+        type=float,
+        metavar="SECONDS",
+        help="the time Q is the noise of: a step of dt adds Q dt / SECONDS (default 0.014, the paper's step)",
+    )
     parser.add_argument("--r-diag", type=_diagonal, metavar="V,V,V,V", help="diagonal of R (4 values; encoders: 6)")
     parser.add_argument("--p0-diag", type=_diagonal, metavar="V,V,...", help="diagonal of P0 (12 or 8 values)")
     parser.add_argument("--alpha", type=float, help="UKF spread α (default 0.001)")
@@ -275,11 +286,19 @@ def _filter_options(parser: argparse.ArgumentParser) -> None:
         help="reject a measurement component whose ν²/S exceeds CHI2 "
         "(1 degree of freedom; 25 = 5 standard deviations); default: no gate",
     )
+    parser.add_argument(
+        "--stuck-after",
+        type=float,
+        metavar="SECONDS",
+        help="a reading that repeats exactly for SECONDS while the filter says the quantity moved is stuck: not "
+        "fused until it changes, and reported (default 0.1; 0 turns the detection off)",
+    )
     _parameter_options(parser)
 
 
 def _measurements(args):
-    """The log of `estimate` and `tune`, its formulation and its measurement matrix."""
+    """The log of `estimate` and `tune`, its formulation, its measurement matrix and the names of
+    the matrix's columns."""
     import numpy as np
 
     from .io.logs import read_log
@@ -287,20 +306,23 @@ def _measurements(args):
     log = read_log(args.input, topic=args.topic, joints=args.joints, motor_joints=args.motor_joints)
     motor = [log.extra[name] for name in fivebar.MOTOR_COLUMNS if name in log.extra]
     formulation = args.formulation or ("encoders" if len(motor) == 2 else "consistent")
+    columns = fivebar.MEASUREMENT_COLUMNS
     if formulation != "encoders":
-        return log, formulation, log.z
+        return log, formulation, log.z, columns
     if len(motor) != 2:
         raise InputError(f"--formulation encoders needs the motor encoder columns {', '.join(fivebar.MOTOR_COLUMNS)}")
-    return log, formulation, np.column_stack([log.z[:, :2], *motor, log.z[:, 2:]])
+    z = np.column_stack([log.z[:, :2], *motor, log.z[:, 2:]])
+    return log, formulation, z, (*columns[:2], *fivebar.MOTOR_COLUMNS, *columns[2:])
 
 
 def _filter_settings(args, formulation: str) -> dict:
     """The filter's settings of `estimate` and `tune` as :func:`fastarm.estimate` takes them."""
-    matrices = {"P0": args.p0_diag, "Q": args.q_diag, "R": args.r_diag}
+    matrices = {"P0": args.p0_diag, "Q": args.q_diag, "R": args.r_diag, "Q_period": args.q_period}
     if getattr(args, "noise", None) is not None:
         from .io.noise import read_noise
 
-        given = [f"--{name.lower()}-diag" for name, value in matrices.items() if value is not None]
+        flags = {"P0": "--p0-diag", "Q": "--q-diag", "R": "--r-diag", "Q_period": "--q-period"}
+        given = [flags[name] for name, value in matrices.items() if value is not None]
         if given:
             raise InputError(f"--noise gives the covariances: leave out {', '.join(given)}")
         noise = read_noise(args.noise)
@@ -310,9 +332,13 @@ def _filter_settings(args, formulation: str) -> dict:
                 f"(give --formulation {noise.formulation}, or tune for {formulation})"
             )
         matrices = noise.settings()
+    if args.stuck_after is not None and not args.stuck_after >= 0:
+        raise InputError(f"--stuck-after = {args.stuck_after}: must be a time in s, or 0 for no detection")
+    stuck = {} if args.stuck_after is None else {"stuck_after": args.stuck_after or None}
     return {
         "init": args.init,
         **matrices,
+        **stuck,
         "alpha": args.alpha,
         "beta": args.beta,
         "kappa": args.kappa,
@@ -323,30 +349,73 @@ def _filter_settings(args, formulation: str) -> dict:
 
 
 def _estimate(args) -> int:
+    from .io.logs import output_format
+
+    output_format(args.output)
+    if args.smooth:
+        return _estimate_smoothed(args)
+    from .streaming import estimate_file
+
+    formulation = args.formulation or _default_formulation(args)
+    settings = _filter_settings(args, formulation)
+    summary = estimate_file(
+        args.input,
+        args.output,
+        args.model,
+        args.filter,
+        formulation,
+        topic=args.topic,
+        joints=args.joints,
+        motor_joints=args.motor_joints,
+        **settings,
+    )
+    _print_estimate(args, summary["rows"], formulation, summary["diagnostics"], summary["reordered"])
+    _print_stuck(summary["stuck_episodes"])
+    return 0
+
+
+def _estimate_smoothed(args) -> int:
+    """The smoother needs the whole forward pass: the log is read and estimated whole."""
     import numpy as np
 
     from .estimation import estimate
-    from .io.logs import output_format, write_log
+    from .io.logs import write_log
+    from .streaming import OUTPUT_COLUMNS
 
-    output_format(args.output)
-    log, formulation, z = _measurements(args)
+    log, formulation, z, channels = _measurements(args)
     settings = _filter_settings(args, formulation)
-    result = estimate(args.model, args.filter, formulation, t=log.t, z=z, u=log.u, smooth=args.smooth, **settings)
-    header = ["t"]
+    result = estimate(args.model, args.filter, formulation, t=log.t, z=z, u=log.u, smooth=True, **settings)
     columns = [result.t]
-    for i, name in enumerate(fivebar.QUANTITIES):
-        header += [name, f"{name}_std"]
+    for i in range(len(fivebar.QUANTITIES)):
         columns += [result.estimates[:, i], result.std[:, i]]
-    write_log(args.output, [*header, "nis"], np.column_stack([*columns, result.nis]))
-    d = result.diagnostics
+    write_log(args.output, OUTPUT_COLUMNS, np.column_stack([*columns, result.nis]))
+    _print_estimate(args, len(result.t), formulation, result.diagnostics, log.reordered)
+    _print_stuck(result.stuck_episodes(channels))
+    return 0
+
+
+def _default_formulation(args) -> str:
+    """``encoders`` when the log has motor encoders (columns q_m1, q_m2, or --motor-joints for a
+    bag), else ``consistent``; a log that cannot be read gets its error from the reader."""
+    from .io.logs import log_columns
+
+    columns = log_columns(args.input) if args.motor_joints is None else fivebar.MOTOR_COLUMNS
+    return "encoders" if all(name in columns for name in fivebar.MOTOR_COLUMNS) else "consistent"
+
+
+def _print_estimate(args, rows: int, formulation: str, d: dict, reordered: int) -> None:
     print(
-        f"wrote {args.output} ({len(result.t)} rows; {args.filter}{' smoothed' if args.smooth else ''}, "
+        f"wrote {args.output} ({rows} rows; {args.filter}{' smoothed' if args.smooth else ''}, "
         f"{formulation} formulation; "
         f"covariance repairs {d['repairs']}, skipped updates {d['skipped_updates']}, "
         f"rejected outliers {d['rejected_components']})"
-        + (f"; {log.reordered} messages reordered by header stamp" if log.reordered else "")
+        + (f"; {reordered} messages reordered by header stamp" if reordered else "")
     )
-    return 0
+
+
+def _print_stuck(episodes) -> None:
+    for channel, start, end in episodes:
+        print(f"  {channel} stuck from t = {start:.3f} s to " + ("the end" if end is None else f"t = {end:.3f} s"))
 
 
 def _add_tune(commands) -> None:
@@ -400,7 +469,7 @@ def _tune(args) -> int:
             check_folder(path)
     if args.max_evaluations < 1:
         raise InputError(f"--max-evaluations = {args.max_evaluations}: must be at least 1")
-    log, formulation, z = _measurements(args)
+    log, formulation, z, _ = _measurements(args)
     settings = _filter_settings(args, formulation)
     result = tune(
         args.model,
@@ -427,7 +496,7 @@ def _tune(args) -> int:
         f"{a['mean_nis']:.3g} (consistent: {a['mean_components']:.3g}); {len(result.convergence)} evaluations, "
         f"{result.restarts} restarts" + ("" if result.converged else ", NOT converged (raise --max-evaluations)")
     )
-    write_noise(args.output, formulation, result.Q, result.R, summary)
+    write_noise(args.output, formulation, result.Q, result.R, result.settings["Q_period"], summary)
     print(f"wrote {args.output}")
     if args.json:
         with atomic_output(args.json) as stream:

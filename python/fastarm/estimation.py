@@ -23,6 +23,8 @@ __all__ = [
     "PAPER_MEASURED",
     "INITIALISATIONS",
     "REPAIR_POLICIES",
+    "STUCK_AFTER",
+    "STUCK_THRESHOLD",
     "EstimationResult",
     "estimate",
 ]
@@ -30,8 +32,9 @@ __all__ = [
 FILTER_DESCRIPTIONS: dict[str, str] = dict(_core.filters())
 """Every filter of the core's registry, by name, with one line on what it is."""
 FILTERS = tuple(FILTER_DESCRIPTIONS)
-"""The filters' names, from the core: ``ekf``, ``ukf`` (the paper's augmented UKF) and
-``ukf-additive``."""
+"""The filters' names, from the core: ``ekf``, ``ukf`` (the paper's augmented UKF),
+``ukf-additive``, ``iekf`` (iterated EKF), ``sr-ukf`` and ``sr-ukf-additive`` (the square-root
+forms of both UKFs)."""
 ROBOTS = tuple(dict.fromkeys(robot for robot, *_ in _core.formulations()))
 """The robots of the core's registry that the filters run on."""
 STATES = {name: states for robot, name, states, _, _ in _core.formulations() if robot == "fivebar"}
@@ -47,6 +50,9 @@ PAPER_MEASURED = tuple(name for name in FORMULATIONS if MEASUREMENTS[name] == le
 paper scenario's reproduction and Monte Carlo compare these."""
 INITIALISATIONS = tuple(_core.initialisations())
 """``paper`` (x0 as given) or ``first-measurement``."""
+STUCK_AFTER, STUCK_THRESHOLD = _core.STUCK_DETECTION
+"""A channel whose reading repeats exactly for ``STUCK_AFTER`` s while its last fused innovation
+exceeds ``STUCK_THRESHOLD`` standard deviations is stuck, and not fused until it changes."""
 REPAIR_POLICIES = tuple(_core.repair_policies())
 """What a filter does when a Cholesky factorisation fails: raise :class:`NumericalError`, add
 a growing diagonal jitter, clamp the eigenvalues to a small positive floor, or take Higham's
@@ -68,9 +74,10 @@ class EstimationResult:
     innovation: (n, m) measurement innovations (NaN where the measurement was missing), m the
         formulation's measurement count (:data:`MEASUREMENTS`).
     nis: (n,) normalised innovation squared (NaN where the update was skipped).
+    stuck: (n, m) whether each measurement channel was found stuck at the row (and not fused).
     diagnostics: ``repairs`` (covariance repairs made), ``largest_correction`` (largest
         Frobenius norm of a repair), ``skipped_updates`` (rows without any usable measurement),
-        ``rejected_components`` (outliers rejected by the gate).
+        ``rejected_components`` (outliers rejected by the gate), ``stuck_episodes``.
     settings: the resolved settings (filter, formulation, x0, P0, Q, R, alpha, beta, kappa, ...).
     """
 
@@ -81,8 +88,20 @@ class EstimationResult:
     state_std: np.ndarray
     innovation: np.ndarray
     nis: np.ndarray
+    stuck: np.ndarray
     diagnostics: dict
     settings: dict = field(repr=False)
+
+    def stuck_episodes(self, channels) -> list[tuple[str, float, float | None]]:
+        """Each stuck episode as ``(channel, start, end)`` in s, ``end`` None if it lasts to the
+        log's end; ``channels`` names the measurement columns."""
+        episodes = []
+        for i, name in enumerate(channels):
+            flags = np.concatenate([[False], self.stuck[:, i], [False]])
+            starts, ends = np.flatnonzero(~flags[:-1] & flags[1:]), np.flatnonzero(flags[:-1] & ~flags[1:])
+            for a, b in zip(starts, ends, strict=True):
+                episodes.append((name, float(self.t[a]), float(self.t[b]) if b < self.t.size else None))
+        return sorted(episodes, key=lambda e: e[1])
 
     def estimate(self, name: str) -> np.ndarray:
         """The estimate of quantity ``name`` (e.g. ``"dddq_l1"``)."""
@@ -102,11 +121,13 @@ def estimate(
     P0=None,
     Q=None,
     R=None,
+    Q_period: float | None = None,
     alpha: float | None = None,
     beta: float | None = None,
     kappa: float | None = None,
     repair: str = "jitter",
     gate: float | None = None,
+    stuck_after: float | None = STUCK_AFTER,
     params: fivebar.ParameterSource = None,
     smooth: bool = False,
 ) -> EstimationResult:
@@ -129,50 +150,112 @@ def estimate(
         angles and velocities replaced by the first row's, where present).
     P0, Q, R: covariances, as (k, k) matrices or (k,) diagonals; default the paper's (3.7),
         (3.8) (their first 8 entries for the consistent formulation).
+    Q_period: the time in s that Q is the process noise of (default the paper's 14 ms step): a
+        step of Δt adds ``Q Δt / Q_period``, so that rows dropped from a log or jittered stamps
+        get the noise their time span carries.
     alpha, beta, kappa: unscented transform parameters; default the paper's 0.001, 2, 0.
     repair: one of :data:`REPAIR_POLICIES`.
     gate: innovation gate, a χ² threshold (1 degree of freedom) on each component's normalised
         innovation ν²/S; a component above it is rejected as an outlier and treated as missing
         (counted in ``diagnostics["rejected_components"]``). 25 rejects beyond 5 standard
         deviations. Default: no gate.
+    stuck_after: a reading that repeats exactly for this long (s) while the filter's last
+        innovation of it exceeds :data:`STUCK_THRESHOLD` standard deviations is stuck: not fused
+        until it changes, flagged in ``stuck`` and counted; None: no detection.
     params: five-bar parameters, as for :func:`fastarm.fivebar.parameters`.
     smooth: after the forward pass, the Rauch–Tung–Striebel smoother back over the log (the
         EKF's with its exact Jacobians, the unscented RTS smoother for the UKFs): every
         estimate and standard deviation is then given the whole log, past and future rows;
         ``innovation`` and ``nis`` stay the forward pass's. See docs/estimation.md, smoothing.
     """
-    settings, arrays = _resolve(
-        model, filter, formulation, t, z, u, x0, init, P0, Q, R, alpha, beta, kappa, repair, gate, params
+    engine, settings, (t, z, u) = online(
+        model,
+        filter,
+        formulation,
+        t,
+        z,
+        u,
+        x0,
+        init,
+        P0,
+        Q,
+        R,
+        Q_period,
+        alpha,
+        beta,
+        kappa,
+        repair,
+        gate,
+        stuck_after,
+        params,
     )
     settings["smooth"] = bool(smooth)
-    out = _core.estimate(filter, formulation, **arrays, smooth=settings["smooth"])
-    settings.update(out["settings"])
+    out = engine.run(t, z, u, smooth=settings["smooth"])
+    settings.update(engine.settings())
     return EstimationResult(
-        t=arrays["t"],
+        t=t,
         estimates=out["outputs"],
         std=out["outputs_std"],
         state=out["state"],
         state_std=out["state_std"],
         innovation=out["innovation"],
         nis=out["nis"],
+        stuck=(out["stuck"][:, None] >> np.arange(out["innovation"].shape[1])) & 1 == 1,
         diagnostics=out["diagnostics"],
         settings=settings,
     )
 
 
-def _resolve(model, filter, formulation, t, z, u, x0, init, P0, Q, R, alpha, beta, kappa, repair, gate, params):
-    """The settings of a run with every default resolved, and the checked arrays and settings
-    the core's ``estimate`` and ``tune`` take."""
+def online(
+    model,
+    filter,
+    formulation,
+    t,
+    z,
+    u,
+    x0,
+    init,
+    P0,
+    Q,
+    R,
+    Q_period,
+    alpha,
+    beta,
+    kappa,
+    repair,
+    gate,
+    stuck_after,
+    params,
+):
+    """The core's estimator for these settings (as :func:`estimate` takes them), the resolved
+    settings, and the checked ``(t, z, u)``; ``t`` may be None (settings only, for a log fed in
+    batches: check each batch with :func:`check_rows`)."""
+    settings, arrays = _resolve(
+        model, filter, formulation, x0, init, P0, Q, R, Q_period, alpha, beta, kappa, repair, gate, params
+    )
+    settings["stuck_after"] = None if stuck_after is None else float(stuck_after)
+    stuck = None if stuck_after is None else (settings["stuck_after"], STUCK_THRESHOLD)
+    engine = _core.OnlineEstimator(filter, formulation, **arrays, stuck=stuck)
+    rows = None if t is None else check_rows(formulation, t, z, u)
+    return engine, settings, rows
+
+
+def check_rows(formulation: str, t, z, u) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(t, z, u)`` checked and converted for ``formulation`` (``u`` None: the paper's input)."""
+    t = _array("t", t, ndim=1)
+    if t.size == 0:
+        raise InputError("t is empty: at least one row is needed")
+    return t, _array("z", z, shape=(t.size, MEASUREMENTS[formulation])), _inputs(u, t.size)
+
+
+def _resolve(model, filter, formulation, x0, init, P0, Q, R, Q_period, alpha, beta, kappa, repair, gate, params):
+    """The settings of a run with every default resolved, and the checked settings the core's
+    ``OnlineEstimator`` and ``tune`` take."""
     if model not in ROBOTS:
         raise InputError(f"unknown model {model!r}; known models: {', '.join(ROBOTS)}")
     n_states = STATES.get(formulation)
     if n_states is None:
         raise InputError(f"unknown formulation {formulation!r}; choose one of: {', '.join(FORMULATIONS)}")
-    t = _array("t", t, ndim=1)
-    if t.size == 0:
-        raise InputError("t is empty: at least one row is needed")
-    z = _array("z", z, shape=(t.size, MEASUREMENTS[formulation]))
-    u = _inputs(u, t.size)
     default_alpha, default_beta, default_kappa = _core.UNSCENTED_SCALING
     settings: dict[str, Any] = {
         "filter": filter,
@@ -186,13 +269,11 @@ def _resolve(model, filter, formulation, t, z, u, x0, init, P0, Q, R, alpha, bet
         "parameters": fivebar.parameters(params),
     }
     arrays = {
-        "t": t,
-        "z": z,
-        "u": u,
         "x0": None if x0 is None else _array("x0", x0, shape=(n_states,)),
         "p0": _covariance("P0", P0, n_states),
         "q": _covariance("Q", Q, n_states),
         "r": _covariance("R", R, MEASUREMENTS[formulation]),
+        "q_period": None if Q_period is None else float(Q_period),
         "alpha": settings["alpha"],
         "beta": settings["beta"],
         "kappa": settings["kappa"],

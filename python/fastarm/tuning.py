@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from . import _core
-from .estimation import _resolve
+from .estimation import STUCK_AFTER, STUCK_THRESHOLD, _resolve, check_rows
 
 __all__ = ["STRUCTURES", "TuningResult", "tune"]
 
@@ -34,7 +34,8 @@ class TuningResult:
 
     Attributes
     ----------
-    Q, R: the learned process (per filter step) and measurement noise covariances.
+    Q, R: the learned process and measurement noise covariances; Q is the noise over
+        ``settings["Q_period"]`` seconds, as :func:`fastarm.estimate` takes it.
     variances: per parameter, process terms first: ``name``, ``unit`` (of its standard
         deviation), ``description``, ``kind`` (``process`` or ``measurement``), ``initial`` and
         ``value`` (variances), ``log_std`` (standard error of ``ln value``, about its relative
@@ -73,11 +74,13 @@ def tune(
     P0=None,
     Q=None,
     R=None,
+    Q_period: float | None = None,
     alpha: float | None = None,
     beta: float | None = None,
     kappa: float | None = None,
     repair: str = "jitter",
     gate: float | None = None,
+    stuck_after: float | None = STUCK_AFTER,
     params=None,
     max_evaluations: int = 20_000,
     tolerance: float = 1e-4,
@@ -86,7 +89,8 @@ def tune(
 
     Parameters
     ----------
-    model, filter, formulation, t, z, u, x0, init, P0, alpha, beta, kappa, repair, gate, params:
+    model, filter, formulation, t, z, u, x0, init, P0, Q_period, alpha, beta, kappa, repair, gate, stuck_after,
+    params:
         as for :func:`fastarm.estimate`: the filter whose Q and R are learned, as it will run.
     structure: one of :data:`STRUCTURES`.
     Q, R: where the search starts (default the paper's (3.8)); a structure's parameter starts at
@@ -100,17 +104,20 @@ def tune(
 
         raise InputError(f"unknown structure {structure!r}; choose one of: {', '.join(STRUCTURES)}")
     settings, arrays = _resolve(
-        model, filter, formulation, t, z, u, x0, init, P0, Q, R, alpha, beta, kappa, repair, gate, params
+        model, filter, formulation, x0, init, P0, Q, R, Q_period, alpha, beta, kappa, repair, gate, params
     )
     out = _core.tune(
         filter,
         formulation,
+        *check_rows(formulation, t, z, u),
         **arrays,
+        stuck=None if stuck_after is None else (float(stuck_after), STUCK_THRESHOLD),
         structure=structure,
         max_evaluations=int(max_evaluations),
         tolerance=float(tolerance),
     )
     settings["structure"] = structure
+    settings["Q_period"] = out["Q_period"]
     return TuningResult(
         Q=out["Q"],
         R=out["R"],

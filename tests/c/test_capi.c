@@ -43,8 +43,9 @@ static FastarmFiveBarEstimate run(FastarmFiveBarEstimator *e, int steps) {
 static void the_registry_lists_the_names_a_config_takes(void) {
     CHECK(strcmp(fastarm_filter_name(0), "ekf") == 0 && strcmp(fastarm_filter_name(1), "ukf") == 0);
     CHECK(strcmp(fastarm_filter_name(2), "ukf-additive") == 0 && strcmp(fastarm_filter_name(3), "iekf") == 0);
-    CHECK(fastarm_filter_name(4) == NULL);
-    CHECK(fastarm_filter_description(0) != NULL && fastarm_filter_description(4) == NULL);
+    CHECK(strcmp(fastarm_filter_name(4), "sr-ukf") == 0 && strcmp(fastarm_filter_name(5), "sr-ukf-additive") == 0);
+    CHECK(fastarm_filter_name(6) == NULL);
+    CHECK(fastarm_filter_description(0) != NULL && fastarm_filter_description(6) == NULL);
     CHECK(strcmp(fastarm_formulation_name(1), "consistent") == 0 && fastarm_formulation_name(2) == NULL);
     CHECK(strcmp(fastarm_repair_name(3), "nearest") == 0 && fastarm_repair_name(4) == NULL);
     CHECK(strcmp(fastarm_initialisation_name(1), "first-measurement") == 0);

@@ -1,7 +1,7 @@
 //! Zero heap allocation in the real-time steps, after warm-up, on the success path: a counting
 //! global allocator sees every `malloc` of the test thread while the steps run.
 //!
-//! Filters: EKF, additive UKF and augmented UKF, paper (12 states) and consistent (8 states)
+//! Filters: EKF, additive UKF and augmented UKF (plain and square-root), paper (12 states) and consistent (8 states)
 //! formulations; one step is a time update, a measurement update and the output moments, as
 //! in a real-time loop that reports acceleration and jerk every sample; and every estimator of
 //! the registry through the online engine.
@@ -9,8 +9,10 @@
 use fastarm_alloc_check::{Allocations, CountingAllocator, count_allocations, is_counting};
 use fastarm_core::estimate::registry::FORMULATIONS;
 use fastarm_core::estimate::registry::{
-    ConsistentAdditiveUnscentedKalmanFilter, ConsistentExtendedKalmanFilter, ConsistentUnscentedKalmanFilter,
-    PaperAdditiveUnscentedKalmanFilter, PaperExtendedKalmanFilter, PaperUnscentedKalmanFilter,
+    ConsistentAdditiveSquareRootUnscentedKalmanFilter, ConsistentAdditiveUnscentedKalmanFilter,
+    ConsistentExtendedKalmanFilter, ConsistentSquareRootUnscentedKalmanFilter, ConsistentUnscentedKalmanFilter,
+    PaperAdditiveSquareRootUnscentedKalmanFilter, PaperAdditiveUnscentedKalmanFilter, PaperExtendedKalmanFilter,
+    PaperSquareRootUnscentedKalmanFilter, PaperUnscentedKalmanFilter,
 };
 use fastarm_core::estimate::{EstimationModel, EstimatorSpec, Filter, FilterKind, UnscentedScaling};
 use fastarm_core::integrate::ReferenceIntegrator;
@@ -130,6 +132,20 @@ fn augmented_unscented_kalman_filter_consistent_does_not_allocate() {
         "augmented UKF (L = 20), consistent",
         filter_allocations(filter, &FiveBarConsistent::default()),
     );
+}
+
+#[test]
+fn square_root_unscented_kalman_filters_do_not_allocate() {
+    let model = FiveBarPaper::default();
+    let filter = PaperAdditiveSquareRootUnscentedKalmanFilter::new(paper_settings(), scaling()).unwrap();
+    assert_no_allocation("additive SR-UKF, paper", filter_allocations(filter, &model));
+    let filter = PaperSquareRootUnscentedKalmanFilter::new(paper_settings(), scaling()).unwrap();
+    assert_no_allocation("augmented SR-UKF (L = 28), paper", filter_allocations(filter, &model));
+    let model = FiveBarConsistent::default();
+    let filter = ConsistentAdditiveSquareRootUnscentedKalmanFilter::new(consistent_settings(), scaling()).unwrap();
+    assert_no_allocation("additive SR-UKF, consistent", filter_allocations(filter, &model));
+    let filter = ConsistentSquareRootUnscentedKalmanFilter::new(consistent_settings(), scaling()).unwrap();
+    assert_no_allocation("augmented SR-UKF (L = 20), consistent", filter_allocations(filter, &model));
 }
 
 /// Every estimator of the registry, through the online engine behind slices (what the Python

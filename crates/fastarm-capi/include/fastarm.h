@@ -126,8 +126,8 @@ typedef struct {
 // row-major order (P0, Q), or 16 values (R), where `state_dimension` is 12 (paper) or 8
 // (consistent).
 typedef struct {
-  // The filter: `ekf`, `ukf` (the paper's augmented UKF), `ukf-additive` or `iekf` (the
-  // iterated EKF).
+  // The filter: `ekf`, `ukf` (the paper's augmented UKF), `ukf-additive`, `iekf` (the
+  // iterated EKF), `sr-ukf` or `sr-ukf-additive` (the two UKFs in square-root form).
   const char *filter;
   // The formulation: `paper` or `consistent`.
   const char *formulation;
@@ -516,7 +516,8 @@ FastarmStatus fastarm_par2_reference_duration(FastarmPar2Reference *reference, d
 void fastarm_par2_reference_destroy(FastarmPar2Reference *reference);
 
 // The name of filter `index` (0, 1, …) as `filter` of a config takes it (`ekf`, `ukf`,
-// `ukf-additive`, `iekf`), or NULL past the last. The string is static; do not free it.
+// `ukf-additive`, `iekf`, `sr-ukf`, `sr-ukf-additive`), or NULL past the last. The string is
+// static; do not free it.
 const char *fastarm_filter_name(size_t index);
 
 // One line on filter `index`, or NULL past the last. Static; do not free it.

@@ -1,11 +1,12 @@
 //! The five-bar estimators through the C ABI: create / reset / step / read / destroy.
 //!
 //! One handle holds one estimator of the core's registry: a filter (`ekf`, `ukf` (the paper's
-//! augmented UKF), `ukf-additive`, `iekf`) on a formulation (`paper` 12-state or `consistent` 8-state),
-//! chosen by name (`fastarm_filter_name`, `fastarm_formulation_name` list them). `step` is the
-//! core's online engine (`fastarm_core::estimate::engine`), which holds the row convention: the
-//! first call is an update only; each later call predicts from the previous call's time with
-//! the previous call's input held, then updates.
+//! augmented UKF), `ukf-additive`, `iekf`, `sr-ukf`, `sr-ukf-additive`) on a formulation
+//! (`paper` 12-state or `consistent` 8-state), chosen by name (`fastarm_filter_name`,
+//! `fastarm_formulation_name` list them). `step` is the core's online engine
+//! (`fastarm_core::estimate::engine`), which holds the row convention: the first call is an
+//! update only; each later call predicts from the previous call's time with the previous call's
+//! input held, then updates.
 
 use std::ffi::c_char;
 
@@ -39,8 +40,8 @@ pub const FASTARM_FIVEBAR_INPUTS: usize = 2;
 #[repr(C)]
 #[derive(Debug, Clone, Copy)]
 pub struct FastarmFiveBarEstimatorConfig {
-    /// The filter: `ekf`, `ukf` (the paper's augmented UKF), `ukf-additive` or `iekf` (the
-    /// iterated EKF).
+    /// The filter: `ekf`, `ukf` (the paper's augmented UKF), `ukf-additive`, `iekf` (the
+    /// iterated EKF), `sr-ukf` or `sr-ukf-additive` (the two UKFs in square-root form).
     pub filter: *const c_char,
     /// The formulation: `paper` or `consistent`.
     pub formulation: *const c_char,
@@ -193,6 +194,9 @@ unsafe fn build(config: &FastarmFiveBarEstimatorConfig) -> Result<Box<dyn Online
                 n * n,
             )?,
             process_noise: optional_slice("process_noise", config.process_noise, config.process_noise_len, n * n)?,
+            // Q over the formulation's period (the paper's 14 ms), scaled with each step.
+            process_noise_period: None,
+            stuck_detection: Some(fastarm_core::estimate::stuck::StuckDetection::DEFAULT),
             measurement_noise: optional_slice(
                 "measurement_noise",
                 config.measurement_noise,

@@ -54,7 +54,8 @@ fn nth(list: &[CString], index: usize) -> *const c_char {
 }
 
 /// The name of filter `index` (0, 1, …) as `filter` of a config takes it (`ekf`, `ukf`,
-/// `ukf-additive`, `iekf`), or NULL past the last. The string is static; do not free it.
+/// `ukf-additive`, `iekf`, `sr-ukf`, `sr-ukf-additive`), or NULL past the last. The string is
+/// static; do not free it.
 #[unsafe(no_mangle)]
 pub extern "C" fn fastarm_filter_name(index: usize) -> *const c_char {
     nth(&names().filters, index)

@@ -2,13 +2,14 @@
 //! and Navigation*, §5.4): on truth drawn from the filter's own discrete-time model,
 //! `x_k = F(x_{k−1}, u) + w`, `w ~ N(0, Q)`, `z_k = h(x_k) + v`, `x_0 ~ N(x̂₀, P₀)`, the normalised
 //! estimation error squared `ε_k = (x_k − x̂_k)ᵀ P_k⁻¹ (x_k − x̂_k)` averaged over N runs has
-//! `N ε̄_k ~ χ²(N · NX)` for a consistent filter. Consistent 8-state five-bar model, N = 50.
+//! `N ε̄_k ~ χ²(N · NX)` for a consistent filter, and for a consistent smoother with its smoothed
+//! estimates and covariances. Consistent 8-state five-bar model, N = 50.
 
 use fastarm_core::Model;
 use fastarm_core::estimate::registry::{
     ConsistentAdditiveUnscentedKalmanFilter, ConsistentExtendedKalmanFilter, ConsistentUnscentedKalmanFilter,
 };
-use fastarm_core::estimate::{Filter, FilterSettings, UnscentedScaling};
+use fastarm_core::estimate::{Estimator, Filter, FilterSettings, Initialisation, UnscentedScaling};
 use fastarm_core::integrate::discrete_step;
 use fastarm_core::models::fivebar::FiveBarConsistent;
 use fastarm_core::scenarios::fivebar_paper as paper;
@@ -117,6 +118,40 @@ fn filters_are_consistent_on_their_own_model() {
     check(
         "augmented UKF",
         &average_nees(&ConsistentUnscentedKalmanFilter::new(settings, scaling).unwrap(), &trajectories),
+    );
+}
+
+/// Run-averaged NEES per step of the Rauch–Tung–Striebel smoother behind `filter`.
+fn average_smoothed_nees<F: Filter<8, 2, 4> + Clone>(filter: &F, trajectories: &[Trajectory]) -> Vec<f64> {
+    let u = SVector::from(paper::INPUT);
+    let mut sum = vec![0.0; STEPS];
+    for (states, measurements) in trajectories {
+        let mut engine =
+            Estimator::<_, _, 8, 2, 4, 12>::new(FiveBarConsistent::default(), filter.clone(), Initialisation::AsGiven);
+        engine.record(true);
+        for (k, z) in measurements.iter().enumerate() {
+            engine.step(k as f64 * paper::SAMPLE_PERIOD, z, &u).unwrap();
+        }
+        for (k, (smoothed, _)) in engine.smoothed().unwrap().iter().enumerate() {
+            let error = states[k] - smoothed.state;
+            sum[k] += error.dot(&smoothed.covariance.cholesky().unwrap().solve(&error));
+        }
+    }
+    sum.iter().map(|s| s / RUNS as f64).collect()
+}
+
+#[test]
+fn smoothers_are_consistent_on_their_own_model() {
+    let settings = settings();
+    let trajectories: Vec<_> = (0..RUNS as u64).map(|seed| truth(&settings, seed)).collect();
+    let scaling = UnscentedScaling::PAPER;
+    check("EKF-RTS", &average_smoothed_nees(&ConsistentExtendedKalmanFilter::new(settings).unwrap(), &trajectories));
+    check(
+        "UKF-RTS",
+        &average_smoothed_nees(
+            &ConsistentAdditiveUnscentedKalmanFilter::new(settings, scaling).unwrap(),
+            &trajectories,
+        ),
     );
 }
 

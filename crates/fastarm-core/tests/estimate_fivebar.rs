@@ -6,8 +6,10 @@
 
 use fastarm_core::estimate::engine::initial_state_from_measurement;
 use fastarm_core::estimate::registry::{
-    ConsistentAdditiveUnscentedKalmanFilter, ConsistentExtendedKalmanFilter, ConsistentUnscentedKalmanFilter,
-    PaperAdditiveUnscentedKalmanFilter, PaperExtendedKalmanFilter, PaperUnscentedKalmanFilter,
+    ConsistentAdditiveSquareRootUnscentedKalmanFilter, ConsistentAdditiveUnscentedKalmanFilter,
+    ConsistentExtendedKalmanFilter, ConsistentSquareRootUnscentedKalmanFilter, ConsistentUnscentedKalmanFilter,
+    PaperAdditiveSquareRootUnscentedKalmanFilter, PaperAdditiveUnscentedKalmanFilter, PaperExtendedKalmanFilter,
+    PaperSquareRootUnscentedKalmanFilter, PaperUnscentedKalmanFilter,
 };
 use fastarm_core::estimate::run::{EstimationRun, Log, run};
 use fastarm_core::estimate::symmetric::smallest_eigenvalue;
@@ -182,6 +184,30 @@ fn paper_scenario_runs_with_the_paper_settings() {
             &s,
             "consistent augmented UKF",
         ),
+        run_and_report(
+            PaperAdditiveSquareRootUnscentedKalmanFilter::new(paper_settings(), scaling).unwrap(),
+            &paper,
+            &s,
+            "paper square-root UKF",
+        ),
+        run_and_report(
+            PaperSquareRootUnscentedKalmanFilter::new(paper_settings(), scaling).unwrap(),
+            &paper,
+            &s,
+            "paper augmented SR-UKF",
+        ),
+        run_and_report(
+            ConsistentAdditiveSquareRootUnscentedKalmanFilter::new(consistent_settings(), scaling).unwrap(),
+            &consistent,
+            &s,
+            "consistent square-root UKF",
+        ),
+        run_and_report(
+            ConsistentSquareRootUnscentedKalmanFilter::new(consistent_settings(), scaling).unwrap(),
+            &consistent,
+            &s,
+            "consistent augmented SR-UKF",
+        ),
     ];
     for e in &results {
         assert!(e.angle < limit, "angle RMS {} rad", e.angle);
@@ -258,5 +284,11 @@ fn output_mean_is_the_mean_of_the_output_moments() {
     );
     assert_output_mean_is_the_moments_mean(
         ConsistentUnscentedKalmanFilter::new(settings, UnscentedScaling::PAPER).unwrap(),
+    );
+    assert_output_mean_is_the_moments_mean(
+        ConsistentAdditiveSquareRootUnscentedKalmanFilter::new(settings, UnscentedScaling::PAPER).unwrap(),
+    );
+    assert_output_mean_is_the_moments_mean(
+        ConsistentSquareRootUnscentedKalmanFilter::new(settings, UnscentedScaling::PAPER).unwrap(),
     );
 }

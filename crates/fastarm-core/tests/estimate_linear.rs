@@ -6,8 +6,9 @@ use fastarm_core::error::{DataError, EstimationError};
 use fastarm_core::estimate::ekf::Iteration;
 use fastarm_core::estimate::run::{Log, run, run_smoothed};
 use fastarm_core::estimate::{
-    AdditiveUnscentedKalmanFilter, Estimate, Estimator, ExtendedKalmanFilter, Filter, FilterSettings, Initialisation,
-    OnlineEstimator, UnscentedKalmanFilter, UnscentedScaling,
+    AdditiveSquareRootUnscentedKalmanFilter, AdditiveUnscentedKalmanFilter, Estimator, ExtendedKalmanFilter, Filter,
+    FilterSettings, Initialisation, OnlineEstimator, SquareRootUnscentedKalmanFilter, UnscentedKalmanFilter,
+    UnscentedScaling,
 };
 use fastarm_core::{Model, Outputs, Quantity, Real};
 use nalgebra::{SMatrix, SVector, matrix, vector};
@@ -283,16 +284,37 @@ fn augmented_unscented_filter_equals_the_closed_form_kalman_filter() {
 }
 
 #[test]
+fn additive_square_root_unscented_filter_equals_the_closed_form_kalman_filter() {
+    for scaling in SCALINGS {
+        let mut filter = AdditiveSquareRootUnscentedKalmanFilter::<4, 2, 9>::new(settings(), scaling).unwrap();
+        let worst = deviation_from_kalman(&mut filter);
+        println!("additive square-root UKF {scaling:?}: largest deviation from the closed-form KF {worst:e}");
+    }
+}
+
+#[test]
+fn augmented_square_root_unscented_filter_equals_the_closed_form_kalman_filter() {
+    for scaling in SCALINGS {
+        let mut filter = SquareRootUnscentedKalmanFilter::<4, 2, 10, 21>::new(settings(), scaling).unwrap();
+        let worst = deviation_from_kalman(&mut filter);
+        println!("augmented square-root UKF {scaling:?}: largest deviation from the closed-form KF {worst:e}");
+    }
+}
+
+#[test]
 fn augmented_filter_updates_without_a_preceding_prediction() {
     // The runner's first row is an update only: the augmented form then draws its points from
     // the current estimate without process noise.
-    let mut filter = UnscentedKalmanFilter::<4, 2, 10, 21>::new(settings(), UnscentedScaling::PAPER).unwrap();
-    let mut reference = reference();
-    let z = vector![0.33, 0.05];
-    filter.update(&Linear, &z).unwrap();
-    reference.update(&z);
-    assert!(largest_difference(filter.state(), &reference.x) <= TOLERANCE);
-    assert!(largest_difference(filter.covariance(), &reference.p) <= TOLERANCE);
+    fn check<F: Filter<4, 1, 2>>(mut filter: F) {
+        let mut reference = reference();
+        let z = vector![0.33, 0.05];
+        filter.update(&Linear, &z).unwrap();
+        reference.update(&z);
+        assert!(largest_difference(filter.state(), &reference.x) <= TOLERANCE);
+        assert!(largest_difference(filter.covariance(), &reference.p) <= TOLERANCE);
+    }
+    check(UnscentedKalmanFilter::<4, 2, 10, 21>::new(settings(), UnscentedScaling::PAPER).unwrap());
+    check(SquareRootUnscentedKalmanFilter::<4, 2, 10, 21>::new(settings(), UnscentedScaling::PAPER).unwrap());
 }
 
 /// A Gaussian estimate per row.
@@ -373,6 +395,12 @@ fn runner_follows_the_row_convention() {
     check(ukf, &times, &measurements, &inputs, &expected_states);
     let augmented = UnscentedKalmanFilter::<4, 2, 10, 21>::new(settings(), UnscentedScaling::PAPER).unwrap();
     check(augmented, &times, &measurements, &inputs, &expected_states);
+    let square_root =
+        AdditiveSquareRootUnscentedKalmanFilter::<4, 2, 9>::new(settings(), UnscentedScaling::PAPER).unwrap();
+    check(square_root, &times, &measurements, &inputs, &expected_states);
+    let square_root =
+        SquareRootUnscentedKalmanFilter::<4, 2, 10, 21>::new(settings(), UnscentedScaling::PAPER).unwrap();
+    check(square_root, &times, &measurements, &inputs, &expected_states);
 }
 
 /// The smoothed means as the batch least-squares solution of the whole linear-Gaussian problem:
@@ -481,6 +509,8 @@ fn every_filter_smooths_to_the_closed_form_and_the_batch_solution() {
     for scaling in SCALINGS {
         check(AdditiveUnscentedKalmanFilter::<4, 2, 9>::new(settings(), scaling).unwrap(), t, m, i, e, f);
         check(UnscentedKalmanFilter::<4, 2, 10, 21>::new(settings(), scaling).unwrap(), t, m, i, e, f);
+        check(AdditiveSquareRootUnscentedKalmanFilter::<4, 2, 9>::new(settings(), scaling).unwrap(), t, m, i, e, f);
+        check(SquareRootUnscentedKalmanFilter::<4, 2, 10, 21>::new(settings(), scaling).unwrap(), t, m, i, e, f);
     }
 }
 

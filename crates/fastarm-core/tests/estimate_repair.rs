@@ -4,7 +4,8 @@
 use fastarm_core::Error;
 use fastarm_core::error::EstimationError;
 use fastarm_core::estimate::registry::{
-    ConsistentAdditiveUnscentedKalmanFilter, ConsistentExtendedKalmanFilter, ConsistentUnscentedKalmanFilter,
+    ConsistentAdditiveSquareRootUnscentedKalmanFilter, ConsistentAdditiveUnscentedKalmanFilter,
+    ConsistentExtendedKalmanFilter, ConsistentSquareRootUnscentedKalmanFilter, ConsistentUnscentedKalmanFilter,
 };
 use fastarm_core::estimate::repair::factorise;
 use fastarm_core::estimate::symmetric::smallest_eigenvalue;
@@ -161,6 +162,11 @@ fn every_filter_under_every_policy() {
         println!("UKF {policy:?}: {d:?}");
         let d = exercise(ConsistentUnscentedKalmanFilter::new(settings, scaling).unwrap(), policy, false);
         println!("augmented UKF {policy:?}: {d:?}");
+        // The square-root forms factorise a covariance given by set_estimate at their next step.
+        let filter = ConsistentAdditiveSquareRootUnscentedKalmanFilter::new(settings, scaling).unwrap();
+        println!("square-root UKF {policy:?}: {:?}", exercise(filter, policy, false));
+        let filter = ConsistentSquareRootUnscentedKalmanFilter::new(settings, scaling).unwrap();
+        println!("augmented square-root UKF {policy:?}: {:?}", exercise(filter, policy, false));
     }
 }
 

@@ -3,9 +3,11 @@
 
 use fastarm_core::estimate::registry::FORMULATIONS;
 use fastarm_core::estimate::run::{EstimationRun, Log, run, run_smoothed};
+use fastarm_core::estimate::stuck::StuckDetection;
 use fastarm_core::estimate::tuning::{NoiseStructure, TuningOptions};
 use fastarm_core::estimate::{
-    EstimationModel, EstimatorSpec, FilterKind, Initialisation, InnovationGate, RepairPolicy, UnscentedScaling,
+    EstimationModel, EstimatorSpec, FilterKind, Initialisation, InnovationGate, OnlineEstimator, RepairPolicy,
+    UnscentedScaling,
 };
 use fastarm_core::models::fivebar::FiveBarParameters;
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
@@ -20,9 +22,11 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(formulations, m)?)?;
     m.add_function(wrap_pyfunction!(repair_policies, m)?)?;
     m.add_function(wrap_pyfunction!(initialisations, m)?)?;
-    m.add_function(wrap_pyfunction!(estimate, m)?)?;
+    m.add_class::<PyOnlineEstimator>()?;
     m.add_function(wrap_pyfunction!(tune, m)?)?;
     m.add_function(wrap_pyfunction!(noise_structures, m)?)?;
+    let StuckDetection { after, threshold } = StuckDetection::DEFAULT;
+    m.add("STUCK_DETECTION", (after, threshold))?;
     let UnscentedScaling { alpha, beta, kappa } = UnscentedScaling::PAPER;
     m.add("UNSCENTED_SCALING", (alpha, beta, kappa))?;
     Ok(())
@@ -58,57 +62,83 @@ fn initialisations() -> Vec<&'static str> {
     Initialisation::ALL.iter().map(|i| i.name()).collect()
 }
 
-/// Runs `filter` on the five-bar `formulation` over the log `(t, z, u)`. `x0`, `p0`, `q`, `r`
-/// replace the paper's (`None`: keep it); covariances are full matrices; `smooth` adds the
-/// Rauch–Tung–Striebel backward pass (states and outputs then smoothed). Returns the per-row
-/// arrays, the diagnostics and the settings the filter ran with.
-#[pyfunction]
-#[pyo3(signature = (
-    filter, formulation, t, z, u, *, x0=None, p0=None, q=None, r=None, alpha, beta, kappa, repair, initialisation,
-    gate=None, parameters=None, smooth=false
-))]
-#[allow(clippy::too_many_arguments)]
-fn estimate<'py>(
-    py: Python<'py>,
-    filter: &str,
-    formulation: &str,
-    t: PyReadonlyArray1<'py, f64>,
-    z: PyReadonlyArray2<'py, f64>,
-    u: PyReadonlyArray2<'py, f64>,
-    x0: Option<PyReadonlyArray1<'py, f64>>,
-    p0: Option<PyReadonlyArray2<'py, f64>>,
-    q: Option<PyReadonlyArray2<'py, f64>>,
-    r: Option<PyReadonlyArray2<'py, f64>>,
-    alpha: f64,
-    beta: f64,
-    kappa: f64,
-    repair: &str,
-    initialisation: &str,
-    gate: Option<f64>,
-    parameters: Option<&Bound<'py, PyDict>>,
-    smooth: bool,
-) -> PyResult<Bound<'py, PyDict>> {
-    let model = fivebar_model(py, formulation, parameters)?;
-    let (x0, p0, q, r) =
-        (x0.map(|a| a.as_array().to_vec()), p0.map(|a| flat(&a)), q.map(|a| flat(&a)), r.map(|a| flat(&a)));
-    let covariances = Covariances { x0: x0.as_deref(), p0: p0.as_deref(), q: q.as_deref(), r: r.as_deref() };
-    let options = Options { filter, alpha, beta, kappa, repair, initialisation, gate };
-    let spec = options.spec(py, &covariances)?;
-    let mut estimator = model.build(&spec).py(py)?;
-    let (times, measurements, inputs) = (t.as_array().to_vec(), flat(&z), flat(&u));
-    let log = Log { times: &times, measurements: &measurements, inputs: &inputs };
-    let pass = if smooth { run_smoothed } else { run };
-    let result = py.detach(|| pass(&mut *estimator, &log)).py(py)?;
-    let settings = estimator.settings();
-    let dims = estimator.dimensions();
-    let packed = pack(py, &result, dims.states, dims.outputs, dims.measurements)?;
-    let resolved = PyDict::new(py);
-    resolved.set_item("x0", PyArray1::from_vec(py, settings.initial_state))?;
-    resolved.set_item("P0", to_matrix(py, settings.initial_covariance, dims.states)?)?;
-    resolved.set_item("Q", to_matrix(py, settings.process_noise, dims.states)?)?;
-    resolved.set_item("R", to_matrix(py, settings.measurement_noise, dims.measurements)?)?;
-    packed.set_item("settings", resolved)?;
-    Ok(packed)
+/// One estimator of the registry, built once and fed a log in one piece or in consecutive
+/// batches (a long log in constant memory): `filter` on the five-bar `formulation`; `x0`, `p0`,
+/// `q`, `r` replace the paper's (`None`: keep it), covariances as full matrices.
+#[pyclass(name = "OnlineEstimator", module = "fastarm._core")]
+struct PyOnlineEstimator {
+    inner: Box<dyn OnlineEstimator>,
+}
+
+#[pymethods]
+impl PyOnlineEstimator {
+    #[new]
+    #[pyo3(signature = (
+        filter, formulation, *, x0=None, p0=None, q=None, r=None, q_period=None, alpha, beta, kappa, repair,
+        initialisation, gate=None, stuck=None, parameters=None
+    ))]
+    #[allow(clippy::too_many_arguments)]
+    fn new<'py>(
+        py: Python<'py>,
+        filter: &str,
+        formulation: &str,
+        x0: Option<PyReadonlyArray1<'py, f64>>,
+        p0: Option<PyReadonlyArray2<'py, f64>>,
+        q: Option<PyReadonlyArray2<'py, f64>>,
+        r: Option<PyReadonlyArray2<'py, f64>>,
+        q_period: Option<f64>,
+        alpha: f64,
+        beta: f64,
+        kappa: f64,
+        repair: &str,
+        initialisation: &str,
+        gate: Option<f64>,
+        stuck: Option<(f64, f64)>,
+        parameters: Option<&Bound<'py, PyDict>>,
+    ) -> PyResult<Self> {
+        let model = fivebar_model(py, formulation, parameters)?;
+        let (x0, p0, q, r) =
+            (x0.map(|a| a.as_array().to_vec()), p0.map(|a| flat(&a)), q.map(|a| flat(&a)), r.map(|a| flat(&a)));
+        let covariances =
+            Covariances { x0: x0.as_deref(), p0: p0.as_deref(), q: q.as_deref(), r: r.as_deref(), q_period };
+        let options = Options { filter, alpha, beta, kappa, repair, initialisation, gate, stuck };
+        let spec = options.spec(py, &covariances)?;
+        Ok(Self { inner: model.build(&spec).py(py)? })
+    }
+
+    /// Runs the rows `(t, z, u)`, which continue the rows run before (their times later);
+    /// `smooth` adds the Rauch–Tung–Striebel backward pass over these rows (states and outputs
+    /// then smoothed; only for a log run in one piece). Returns the per-row arrays and the
+    /// diagnostics so far.
+    #[pyo3(signature = (t, z, u, *, smooth=false))]
+    fn run<'py>(
+        &mut self,
+        py: Python<'py>,
+        t: PyReadonlyArray1<'py, f64>,
+        z: PyReadonlyArray2<'py, f64>,
+        u: PyReadonlyArray2<'py, f64>,
+        smooth: bool,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let (times, measurements, inputs) = (t.as_array().to_vec(), flat(&z), flat(&u));
+        let log = Log { times: &times, measurements: &measurements, inputs: &inputs };
+        let pass = if smooth { run_smoothed } else { run };
+        let estimator = &mut *self.inner;
+        let result = py.detach(|| pass(estimator, &log)).py(py)?;
+        let dims = self.inner.dimensions();
+        pack(py, &result, dims.states, dims.outputs, dims.measurements)
+    }
+
+    /// The settings the filter runs with: x0, P0, Q, R and Q_period.
+    fn settings<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let (settings, dims) = (self.inner.settings(), self.inner.dimensions());
+        let resolved = PyDict::new(py);
+        resolved.set_item("x0", PyArray1::from_vec(py, settings.initial_state))?;
+        resolved.set_item("P0", to_matrix(py, settings.initial_covariance, dims.states)?)?;
+        resolved.set_item("Q", to_matrix(py, settings.process_noise, dims.states)?)?;
+        resolved.set_item("R", to_matrix(py, settings.measurement_noise, dims.measurements)?)?;
+        resolved.set_item("Q_period", settings.process_noise_period)?;
+        Ok(resolved)
+    }
 }
 
 /// Learns Q and R from the log `(t, z, u)` for `filter` on the five-bar `formulation`, in
@@ -117,8 +147,8 @@ fn estimate<'py>(
 /// errors, Q, R, the fit before and after, and the search's record.
 #[pyfunction]
 #[pyo3(signature = (
-    filter, formulation, t, z, u, *, structure, x0=None, p0=None, q=None, r=None, alpha, beta, kappa, repair,
-    initialisation, gate=None, parameters=None, max_evaluations, tolerance
+    filter, formulation, t, z, u, *, structure, x0=None, p0=None, q=None, r=None, q_period=None, alpha, beta, kappa,
+    repair, initialisation, gate=None, stuck=None, parameters=None, max_evaluations, tolerance
 ))]
 #[allow(clippy::too_many_arguments)]
 fn tune<'py>(
@@ -133,12 +163,14 @@ fn tune<'py>(
     p0: Option<PyReadonlyArray2<'py, f64>>,
     q: Option<PyReadonlyArray2<'py, f64>>,
     r: Option<PyReadonlyArray2<'py, f64>>,
+    q_period: Option<f64>,
     alpha: f64,
     beta: f64,
     kappa: f64,
     repair: &str,
     initialisation: &str,
     gate: Option<f64>,
+    stuck: Option<(f64, f64)>,
     parameters: Option<&Bound<'py, PyDict>>,
     max_evaluations: usize,
     tolerance: f64,
@@ -147,8 +179,8 @@ fn tune<'py>(
     let structure = NoiseStructure::by_name(structure).py(py)?;
     let (x0, p0, q, r) =
         (x0.map(|a| a.as_array().to_vec()), p0.map(|a| flat(&a)), q.map(|a| flat(&a)), r.map(|a| flat(&a)));
-    let covariances = Covariances { x0: x0.as_deref(), p0: p0.as_deref(), q: q.as_deref(), r: r.as_deref() };
-    let options = Options { filter, alpha, beta, kappa, repair, initialisation, gate };
+    let covariances = Covariances { x0: x0.as_deref(), p0: p0.as_deref(), q: q.as_deref(), r: r.as_deref(), q_period };
+    let options = Options { filter, alpha, beta, kappa, repair, initialisation, gate, stuck };
     let spec = options.spec(py, &covariances)?;
     let (times, measurements, inputs) = (t.as_array().to_vec(), flat(&z), flat(&u));
     let log = Log { times: &times, measurements: &measurements, inputs: &inputs };
@@ -176,6 +208,7 @@ fn tune<'py>(
     result.set_item("variances", variances)?;
     result.set_item("Q", to_matrix(py, tuned.process_noise, dims.states)?)?;
     result.set_item("R", to_matrix(py, tuned.measurement_noise, dims.measurements)?)?;
+    result.set_item("Q_period", tuned.process_noise_period)?;
     for (name, fit) in [("before", tuned.before), ("after", tuned.after)] {
         let entry = PyDict::new(py);
         entry.set_item("log_likelihood", fit.log_likelihood)?;
@@ -207,6 +240,7 @@ struct Covariances<'a> {
     p0: Option<&'a [f64]>,
     q: Option<&'a [f64]>,
     r: Option<&'a [f64]>,
+    q_period: Option<f64>,
 }
 
 /// A spec's names and numbers as Python passes them.
@@ -218,6 +252,8 @@ struct Options<'a> {
     repair: &'a str,
     initialisation: &'a str,
     gate: Option<f64>,
+    /// `(after, threshold)` of the stuck-sensor detection; `None`: none.
+    stuck: Option<(f64, f64)>,
 }
 
 impl Options<'_> {
@@ -228,10 +264,12 @@ impl Options<'_> {
             initial_covariance: covariances.p0,
             process_noise: covariances.q,
             measurement_noise: covariances.r,
+            process_noise_period: covariances.q_period,
             scaling: UnscentedScaling { alpha: self.alpha, beta: self.beta, kappa: self.kappa },
             repair: RepairPolicy::by_name(self.repair).py(py)?,
             innovation_gate: self.gate.map(InnovationGate::new),
             initialisation: Initialisation::by_name(self.initialisation).py(py)?,
+            stuck_detection: self.stuck.map(|(after, threshold)| StuckDetection { after, threshold }),
         })
     }
 }
@@ -252,6 +290,7 @@ fn pack<'py>(
     result.set_item("outputs_std", table(&run.output_standard_deviations, outputs)?)?;
     result.set_item("innovation", table(&run.innovations, measurements)?)?;
     result.set_item("nis", PyArray1::from_slice(py, &run.normalised_innovation_squared))?;
+    result.set_item("stuck", PyArray1::from_slice(py, &run.stuck))?;
     let d = &run.diagnostics;
     let diagnostics = PyDict::new(py);
     diagnostics.set_item("repairs", d.repairs())?;
@@ -259,6 +298,7 @@ fn pack<'py>(
     diagnostics.set_item("skipped_updates", d.skipped_updates)?;
     diagnostics.set_item("rejected_components", d.rejected_components)?;
     diagnostics.set_item("gate_reopenings", d.gate_reopenings)?;
+    diagnostics.set_item("stuck_episodes", d.stuck_episodes)?;
     diagnostics.set_item("state_covariance_repairs", d.state_covariance.count)?;
     diagnostics.set_item("innovation_covariance_repairs", d.innovation_covariance.count)?;
     diagnostics.set_item("output_covariance_repairs", d.output_covariance.count)?;

@@ -8,6 +8,7 @@ same :class:`~fastarm.io.measurements.Measurements` in every format.
 
 from __future__ import annotations
 
+import csv
 import os
 from collections.abc import Sequence
 from pathlib import Path
@@ -84,6 +85,23 @@ def read_log(
             f"{kind} file"
         )
     return read_parquet(path) if kind == "parquet" else read_measurements(path)
+
+
+def log_columns(path: str | os.PathLike[str]) -> tuple[str, ...]:
+    """The column names of a CSV or Parquet log without reading its rows; () for a bag or a file
+    that cannot be read (its reader then says what is wrong)."""
+    try:
+        kind = log_format(path)
+        if kind == "parquet":
+            import pyarrow.parquet as pq
+
+            return tuple(pq.read_schema(path).names)
+        if kind == "csv":
+            with Path(path).open(newline="", encoding="utf-8") as stream:
+                return tuple(cell.strip() for cell in next(csv.reader(stream), []))
+    except Exception:  # noqa: BLE001 - the reader reports the file's problem
+        return ()
+    return ()
 
 
 def output_format(path: str | os.PathLike[str]) -> str:

@@ -171,8 +171,13 @@ def write_table(path: str | os.PathLike[str], header: Sequence[str], table: np.n
     """
     with atomic_output(path) as stream:
         stream.write(",".join(header) + "\n")
-        for row in table:
-            stream.write(",".join("" if math.isnan(v) else repr(float(v)) for v in row) + "\n")
+        write_rows(stream, table)
+
+
+def write_rows(stream, table: np.ndarray) -> None:
+    """Append the rows of ``table`` to a CSV ``stream`` as :func:`write_table` writes them."""
+    for row in table:
+        stream.write(",".join("" if math.isnan(v) else repr(float(v)) for v in row) + "\n")
 
 
 def read_measurements(

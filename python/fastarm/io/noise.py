@@ -3,7 +3,8 @@
 ``fastarm tune`` writes one; ``fastarm estimate --noise`` reads it. Keys::
 
     formulation = "consistent"            # the formulation the matrices are for
-    process_noise = [[...], ...]          # Q per filter step, n x n, in the state order
+    process_noise = [[...], ...]          # Q, n x n, in the state order
+    process_noise_period = 0.014          # the time (s) Q is the noise of (optional)
     measurement_noise = [[...], ...]      # R, m x m, in the measurement order
     initial_covariance = [[...], ...]     # P0 (optional)
 
@@ -38,10 +39,11 @@ class NoiseFile:
     Q: np.ndarray | None
     R: np.ndarray | None
     P0: np.ndarray | None
+    Q_period: float | None = None
 
-    def settings(self) -> dict[str, np.ndarray]:
-        """The matrices it gives, by the names :func:`fastarm.estimate` takes."""
-        return {name: value for name in ("Q", "R", "P0") if (value := getattr(self, name)) is not None}
+    def settings(self) -> dict[str, Any]:
+        """What it gives, by the names :func:`fastarm.estimate` takes."""
+        return {name: value for name in ("Q", "R", "P0", "Q_period") if (value := getattr(self, name)) is not None}
 
 
 def read_noise(path: str | Path) -> NoiseFile:
@@ -52,7 +54,7 @@ def read_noise(path: str | Path) -> NoiseFile:
         raise DataError(f"{path}: cannot read the noise file: {error.strerror}") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
         raise DataError(f"{path}: not a TOML file: {error}") from None
-    known = {"formulation", "learned", *MATRICES, *(f"{key}_diagonal" for key in MATRICES)}
+    known = {"formulation", "learned", "process_noise_period", *MATRICES, *(f"{key}_diagonal" for key in MATRICES)}
     unknown = sorted(set(document) - known)
     if unknown:
         raise DataError(f"{path}: unknown key(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
@@ -62,7 +64,10 @@ def read_noise(path: str | Path) -> NoiseFile:
     matrices = {setting: _matrix(path, document, key) for key, setting in MATRICES.items()}
     if matrices["Q"] is None and matrices["R"] is None and matrices["P0"] is None:
         raise DataError(f"{path}: the file gives no matrix; give process_noise, measurement_noise or both")
-    return NoiseFile(formulation, **matrices)
+    period = document.get("process_noise_period")
+    if period is not None and not (isinstance(period, (int, float)) and math.isfinite(period) and period > 0):
+        raise DataError(f"{path}: process_noise_period = {period!r}: must be a positive time in s")
+    return NoiseFile(formulation, **matrices, Q_period=None if period is None else float(period))
 
 
 def _matrix(path: str | Path, document: dict[str, Any], key: str) -> np.ndarray | None:
@@ -85,13 +90,16 @@ def _matrix(path: str | Path, document: dict[str, Any], key: str) -> np.ndarray 
     return array if full is not None else np.diag(array)
 
 
-def write_noise(path: str | Path, formulation: str, Q: np.ndarray, R: np.ndarray, learned: dict[str, Any]) -> None:
-    """Write Q and R for ``formulation`` with the ``learned`` table (flat values and, under
-    ``variance``, a list of flat tables), atomically."""
+def write_noise(
+    path: str | Path, formulation: str, Q: np.ndarray, R: np.ndarray, Q_period: float | None, learned: dict[str, Any]
+) -> None:
+    """Write Q (the noise over ``Q_period`` s; None: per step) and R for ``formulation`` with the
+    ``learned`` table (flat values and, under ``variance``, a list of flat tables), atomically."""
     lines = [
-        "# Noise covariances for `fastarm estimate --noise` (Q per filter step).",
+        "# Noise covariances for `fastarm estimate --noise`.",
         f'formulation = "{formulation}"',
         f"process_noise = {_rows(Q)}",
+        *([f"process_noise_period = {_value(float(Q_period))}"] if Q_period is not None else []),
         f"measurement_noise = {_rows(R)}",
         "",
         "[learned]",

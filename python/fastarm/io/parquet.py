@@ -11,8 +11,9 @@ row index and the column.
 
 from __future__ import annotations
 
+import functools
 import os
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +23,7 @@ from ..fivebar import INPUT_COLUMNS, MEASUREMENT_COLUMNS, OPTIONAL_COLUMNS
 from .atomic import atomic_output
 from .measurements import Measurements, check_columns, from_columns, required_columns
 
-__all__ = ["read_parquet", "write_parquet"]
+__all__ = ["iter_parquet", "read_parquet", "write_parquet", "ParquetTableWriter"]
 
 BATCH_ROWS = 65536
 """Rows converted per batch while reading, and rows per row group when writing."""
@@ -48,6 +49,62 @@ def read_parquet(
     duplicated columns, a column that is not numeric, no rows, an infinite value, a missing
     or non-finite time, and a time not greater than the previous one.
     """
+    file = _open(path, measurement_columns, optional_columns)
+    n = file.metadata.num_rows
+    columns = {name: np.empty(n) for name in file.schema_arrow.names}
+    for start, batch in _batches(file, path, BATCH_ROWS):
+        for name, values in batch.items():
+            columns[name][start : start + values.size] = values
+    return from_columns(
+        str(path),
+        columns,
+        lambda row, name: f"{path}, row index {row}, column '{name}'",
+        measurement_columns,
+        input_columns,
+        optional_columns=optional_columns,
+    )
+
+
+def iter_parquet(
+    path: str | os.PathLike[str],
+    batch_rows: int = BATCH_ROWS,
+    measurement_columns: Sequence[str] = MEASUREMENT_COLUMNS,
+    input_columns: Sequence[str] = INPUT_COLUMNS,
+    optional_columns: Sequence[str] = OPTIONAL_COLUMNS,
+) -> Iterator[Measurements]:
+    """The log of :func:`read_parquet` as consecutive validated batches of ``batch_rows`` rows
+    (the last one shorter), for logs too long to hold: memory stays about twice one batch. The
+    same errors, naming the row index in the whole file; a time not greater than the last one
+    of the previous batch is one too."""
+    file = _open(path, measurement_columns, optional_columns)
+    if file.metadata.num_rows == 0:
+        raise DataError(f"{path}: no data rows")
+    previous = None
+    for start, columns in _batches(file, path, batch_rows):
+        t = columns["t"]
+        if previous is not None and np.isfinite(t[0]) and not t[0] > previous:
+            raise DataError(
+                f"{path}, row index {start}, column 't': time {float(t[0])!r} is not greater than the previous "
+                f"{previous!r}"
+            )
+        batch = from_columns(
+            str(path),
+            columns,
+            functools.partial(_place, path, start),
+            measurement_columns,
+            input_columns,
+            optional_columns=optional_columns,
+        )
+        previous = float(batch.t[-1])
+        yield batch
+
+
+def _place(path, start: int, row: int, name: str) -> str:
+    return f"{path}, row index {start + row}, column '{name}'"
+
+
+def _open(path: str | os.PathLike[str], measurement_columns: Sequence[str], optional_columns: Sequence[str]):
+    """The Parquet file at ``path``, its columns checked."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -65,16 +122,26 @@ def read_parquet(
     for field in schema:
         if not (pa.types.is_floating(field.type) or pa.types.is_integer(field.type) or pa.types.is_null(field.type)):
             raise DataError(f"{path}, column '{field.name}': type {field.type} is not a number type")
+    return file
+
+
+def _batches(file, path, batch_rows: int) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
+    """``(first row index, float64 columns by name)`` per batch, checked against the file's
+    metadata (a truncated or corrupt file is an error)."""
+    import pyarrow as pa
+
     n = file.metadata.num_rows
-    columns = {name: np.empty(n) for name in schema.names}
+    names = file.schema_arrow.names
     start = 0
     try:
-        for batch in file.iter_batches(batch_size=BATCH_ROWS):
+        for batch in file.iter_batches(batch_size=batch_rows):
             stop = start + batch.num_rows
             if stop > n:
                 raise DataError(f"{path}: more rows than the file's metadata says ({n}); the file is corrupt")
-            for name, values in zip(schema.names, batch.columns, strict=True):
-                columns[name][start:stop] = _floats(values, path, name)
+            columns = {
+                name: _floats(values, Path(path), name) for name, values in zip(names, batch.columns, strict=True)
+            }
+            yield start, columns
             start = stop
     except (pa.ArrowException, OSError) as error:
         raise DataError(
@@ -82,14 +149,6 @@ def read_parquet(
         ) from None
     if start != n:
         raise DataError(f"{path}: {start} rows read, the file's metadata says {n}; the file is truncated or corrupt")
-    return from_columns(
-        str(path),
-        columns,
-        lambda row, name: f"{path}, row index {row}, column '{name}'",
-        measurement_columns,
-        input_columns,
-        optional_columns=optional_columns,
-    )
 
 
 def write_parquet(path: str | os.PathLike[str], header: Sequence[str], table: np.ndarray) -> None:
@@ -108,6 +167,30 @@ def write_parquet(path: str | os.PathLike[str], header: Sequence[str], table: np
     arrays = [pa.array(np.ascontiguousarray(table[:, j])) for j in range(table.shape[1])]
     with atomic_output(path, "wb") as stream:
         pq.write_table(pa.table(arrays, names=list(header)), stream, row_group_size=BATCH_ROWS)
+
+
+class ParquetTableWriter:
+    """Writes a numeric table as Parquet into ``stream`` in consecutive blocks of rows (float64
+    columns, row groups of :data:`BATCH_ROWS` rows), for output too long to hold; open the
+    stream with :func:`~fastarm.io.atomic.atomic_output` so that a failed run leaves nothing."""
+
+    def __init__(self, stream, header: Sequence[str]):
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        self._header = list(header)
+        self._writer = pq.ParquetWriter(stream, pa.schema([(name, pa.float64()) for name in header]))
+
+    def write(self, table: np.ndarray) -> None:
+        """Append the rows of ``table`` ((n, len(header)) numbers)."""
+        import pyarrow as pa
+
+        arrays = [pa.array(np.ascontiguousarray(table[:, j], dtype=np.float64)) for j in range(table.shape[1])]
+        self._writer.write_table(pa.table(arrays, names=self._header), row_group_size=BATCH_ROWS)
+
+    def close(self) -> None:
+        """Write the file's footer (the stream stays open)."""
+        self._writer.close()
 
 
 def _floats(values, path: Path, name: str) -> np.ndarray:

@@ -149,7 +149,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> Filter<NX, NU, NZ> for E
     /// ```text
     /// x̂⁻_k = F(x̂_{k−1}, u)                       [E (3.3)], [docs/fivebar.md, erratum 6]
     /// A_k  = ∂F/∂x (x̂_{k−1}, u)                  [docs/fivebar.md, erratum 5]
-    /// P⁻_k = A_k P_{k−1} A_kᵀ + Q                 [E (3.3)], W = I
+    /// P⁻_k = A_k P_{k−1} A_kᵀ + Q Δt / T          [E (3.3)], W = I, T the noise period
     /// ```
     /// `F` is one RK4 step over `time_step`; `A_k` its exact Jacobian by forward-mode automatic
     /// differentiation, not the Jacobian of the continuous right-hand side.
@@ -163,8 +163,8 @@ impl<const NX: usize, const NU: usize, const NZ: usize> Filter<NX, NU, NZ> for E
         // [E (3.3)], [docs/fivebar.md, errata 5 and 6]: the a posteriori estimate through the RK4 map.
         let (state, transition) = model.transition_jacobian(&self.state, input, time_step);
         // [E (3.3)]
-        let covariance =
-            symmetrise(&(transition * self.covariance * transition.transpose() + self.settings.settings.process_noise));
+        let noise = self.settings.settings.process_noise * self.settings.process_noise_scale(time_step);
+        let covariance = symmetrise(&(transition * self.covariance * transition.transpose() + noise));
         check_finite_result("EKF prediction", &state, &covariance)?;
         if self.keep_cross {
             // Cov(x_{k−1}, A x_{k−1} + w) = P Aᵀ, for the smoother.

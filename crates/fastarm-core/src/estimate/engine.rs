@@ -15,6 +15,7 @@ use nalgebra::{SMatrix, SVector};
 
 use crate::error::{Error, EstimationError};
 use crate::estimate::smoother::{ForwardRow, Gaussian, smooth};
+use crate::estimate::stuck::{StuckDetection, StuckMonitor};
 use crate::estimate::{Diagnostics, Filter, Moments, Repair, RepairRecord, UpdateReport};
 use crate::model::{Model, Outputs, Quantity};
 use crate::sim::closed_loop::StateSource;
@@ -66,6 +67,8 @@ pub struct Row<const NU: usize, const NZ: usize> {
     pub input: SVector<f64, NU>,
     /// The measurement update of this row.
     pub report: UpdateReport<NZ>,
+    /// The channels found stuck at this row and not fused, as bits (channel `i` is bit `i`).
+    pub stuck: u32,
 }
 
 /// One filter `F` on one model `M` of `NX` states, `NU` inputs, `NZ` measurements and `NY`
@@ -78,6 +81,8 @@ pub struct Estimator<F, M, const NX: usize, const NU: usize, const NZ: usize, co
     initialisation: Initialisation,
     last: Option<Row<NU, NZ>>,
     history: Option<History<NX, NU>>,
+    stuck: Option<StuckMonitor<NZ>>,
+    initial_stuck: Option<StuckMonitor<NZ>>,
 }
 
 /// The forward pass kept for the smoother: per row its estimates and its input.
@@ -94,7 +99,24 @@ where
 {
     /// An engine before its first row: `filter` at `(x̂₀, P₀)`.
     pub fn new(model: M, filter: F, initialisation: Initialisation) -> Self {
-        Self { model, initial: filter.clone(), filter, initialisation, last: None, history: None }
+        const { assert!(NZ <= 32, "stuck channels are reported as the bits of a u32") };
+        Self {
+            model,
+            initial: filter.clone(),
+            filter,
+            initialisation,
+            last: None,
+            history: None,
+            stuck: None,
+            initial_stuck: None,
+        }
+    }
+
+    /// The same engine detecting stuck sensors ([`crate::estimate::stuck`]; `None`: never).
+    #[must_use]
+    pub fn with_stuck_detection(self, detection: Option<StuckDetection>) -> Self {
+        let monitor = detection.map(StuckMonitor::new);
+        Self { stuck: monitor, initial_stuck: monitor, ..self }
     }
 
     /// Processes one row at `time` (s): `measurement` (NaN = missing component) and `input`
@@ -110,7 +132,9 @@ where
         input: &SVector<f64, NU>,
     ) -> Result<&Row<NU, NZ>, Error> {
         check_row::<M, NX, NU, NZ>(time, input, self.last.as_ref().map(|row| row.time))?;
-        // A copy, not an allocation: the filter is committed only if both halves succeed.
+        // Copies, not allocations: the filter and the monitor are committed only if both halves succeed.
+        let mut monitor = self.stuck;
+        let before = monitor.map(|_| self.model.measure(self.filter.state()));
         let mut filter = self.filter.clone();
         let mut prediction = None;
         match &self.last {
@@ -128,14 +152,21 @@ where
             }
             None => {}
         }
-        let report = filter.update(&self.model, measurement)?;
+        let screened = monitor.as_mut().zip(before).map(|(m, before)| {
+            let motion = self.model.measure(filter.state()) - before;
+            let noise = filter.settings().measurement_noise.diagonal().map(f64::sqrt);
+            m.screen(time, measurement, &motion, &noise)
+        });
+        let report = filter.update(&self.model, screened.as_ref().unwrap_or(measurement))?;
         if let Some(history) = self.history.as_mut() {
             let filtered = Gaussian { state: *filter.state(), covariance: *filter.covariance() };
             history.rows.push(ForwardRow { filtered, prediction });
             history.inputs.push(*input);
         }
         self.filter = filter;
-        Ok(self.last.insert(Row { time, input: *input, report }))
+        self.stuck = monitor;
+        let stuck = monitor.map_or(0, |m| m.stuck_mask());
+        Ok(self.last.insert(Row { time, input: *input, report, stuck }))
     }
 
     /// Mean and covariance of the outputs at the last row, with its input.
@@ -181,6 +212,7 @@ where
     /// Back to the state just after [`Estimator::new`] (a recording goes on, emptied).
     pub fn reset(&mut self) {
         self.filter = self.initial.clone();
+        self.stuck = self.initial_stuck;
         self.last = None;
         if let Some(history) = self.history.as_mut() {
             *history = History::default();
@@ -340,6 +372,8 @@ pub struct StepSummary {
     pub rows_used: usize,
     /// Components the innovation gate rejected.
     pub rejected: usize,
+    /// The channels found stuck and not fused, as bits (channel `i` is bit `i`).
+    pub stuck: u32,
 }
 
 /// The settings of a built estimator: x̂₀ and row-major P₀, Q, R.
@@ -353,6 +387,8 @@ pub struct ResolvedSettings {
     pub process_noise: Vec<f64>,
     /// R (m × m).
     pub measurement_noise: Vec<f64>,
+    /// The period Q is the noise of (s); `None`: Q per step.
+    pub process_noise_period: Option<f64>,
 }
 
 /// The engine behind slices: any filter on any model, as the registry builds it. Slices must
@@ -506,11 +542,13 @@ where
             initial_covariance: s.initial_covariance.transpose().as_slice().to_vec(),
             process_noise: s.process_noise.transpose().as_slice().to_vec(),
             measurement_noise: s.measurement_noise.transpose().as_slice().to_vec(),
+            process_noise_period: s.process_noise_period,
         }
     }
 
     fn diagnostics(&self) -> Diagnostics {
-        *self.filter.diagnostics()
+        let stuck_episodes = self.stuck.map_or(0, |m| m.episodes().iter().sum());
+        Diagnostics { stuck_episodes, ..*self.filter.diagnostics() }
     }
 
     fn reset(&mut self) {
@@ -572,6 +610,7 @@ fn summary<const NU: usize, const NZ: usize>(row: &Row<NU, NZ>) -> StepSummary {
         log_determinant: row.report.log_determinant,
         rows_used: row.report.rows_used,
         rejected: row.report.rejected,
+        stuck: row.stuck,
     }
 }
 

@@ -1,5 +1,5 @@
 //! State estimators: the extended Kalman filter `[E 3]`, the scaled unscented Kalman filter in
-//! additive and augmented form `[E 4]`, and a runner over a log.
+//! additive and augmented form `[E 4]` and its square-root twins, and a runner over a log.
 //!
 //! Every filter implements [`Filter`]: a constant model is passed to each step (filters never
 //! own it), a step never allocates on success and never panics, and a step that returns an
@@ -8,7 +8,8 @@
 //! with `F` one RK4 step `[docs/fivebar.md, measurements and discretisation]`.
 //!
 //! Files: the filters [`ekf`] (`ekf`), [`ukf`] (the paper's augmented form, `ukf`) and
-//! [`ukf_additive`] (`ukf-additive`), what the unscented forms share (`unscented`,
+//! [`ukf_additive`] (`ukf-additive`), [`ukf_square_root`] (both forms propagating `√P`: `sr-ukf`,
+//! `sr-ukf-additive`), what the unscented forms share (`unscented`,
 //! [`sigma_points`]), [`repair`] (policies for covariances that are not positive definite),
 //! [`measurement`] (missing components, the gate, the shared gain), [`smoother`] (the
 //! Rauch–Tung–Striebel backward pass over a log), [`settings`], [`symmetric`]
@@ -30,10 +31,12 @@ pub mod settings;
 pub mod sigma_points;
 pub mod smoother;
 pub mod statistics;
+pub mod stuck;
 pub mod symmetric;
 pub mod tuning;
 pub mod ukf;
 pub mod ukf_additive;
+pub mod ukf_square_root;
 mod unscented;
 
 use nalgebra::{SMatrix, SVector};
@@ -48,6 +51,7 @@ pub use settings::FilterSettings;
 pub use sigma_points::{Moments, UnscentedScaling};
 pub use ukf::UnscentedKalmanFilter;
 pub use ukf_additive::AdditiveUnscentedKalmanFilter;
+pub use ukf_square_root::{AdditiveSquareRootUnscentedKalmanFilter, SquareRootUnscentedKalmanFilter};
 
 use crate::error::{Error, EstimationError};
 use crate::model::{Model, Outputs};
@@ -170,6 +174,8 @@ pub struct Diagnostics {
     pub rejected_components: u64,
     /// Components the gate accepted after too many consecutive rejections.
     pub gate_reopenings: u64,
+    /// Stuck-sensor episodes found (counted by the engine, [`crate::estimate::stuck`]).
+    pub stuck_episodes: u64,
     /// Repairs of the state covariance before drawing sigma points (unscented filters).
     pub state_covariance: RepairRecord,
     /// Repairs of the innovation covariance before computing the gain.

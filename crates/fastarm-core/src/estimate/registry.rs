@@ -15,10 +15,12 @@ use crate::error::{Error, EstimationError};
 use crate::estimate::ekf::Iteration;
 use crate::estimate::engine::{Estimator, Initialisation, OnlineEstimator};
 use crate::estimate::run::Log;
+use crate::estimate::stuck::StuckDetection;
 use crate::estimate::tuning::{self, NoiseStructure, Tuned, TuningOptions};
 use crate::estimate::{
-    AdditiveUnscentedKalmanFilter, ExtendedKalmanFilter, Filter, FilterSettings, InnovationGate, RepairPolicy,
-    UnscentedKalmanFilter, UnscentedScaling,
+    AdditiveSquareRootUnscentedKalmanFilter, AdditiveUnscentedKalmanFilter, ExtendedKalmanFilter, Filter,
+    FilterSettings, InnovationGate, RepairPolicy, SquareRootUnscentedKalmanFilter, UnscentedKalmanFilter,
+    UnscentedScaling,
 };
 use crate::model::{Model, Outputs};
 use crate::models::fivebar::{FiveBar, FiveBarConsistent, FiveBarEncoders, FiveBarPaper};
@@ -36,15 +38,22 @@ pub enum FilterKind {
     AdditiveUnscented,
     /// `iekf`: the iterated extended Kalman filter ([`crate::estimate::ekf::Iteration::DEFAULT`]).
     IteratedExtendedKalman,
+    /// `sr-ukf`: the augmented unscented Kalman filter in square-root form
+    /// ([`crate::estimate::ukf_square_root`]).
+    SquareRootUnscented,
+    /// `sr-ukf-additive`: the additive-noise unscented Kalman filter in square-root form.
+    AdditiveSquareRootUnscented,
 }
 
 impl FilterKind {
     /// Every filter, in the order the names are listed.
-    pub const ALL: [FilterKind; 4] = [
+    pub const ALL: [FilterKind; 6] = [
         FilterKind::ExtendedKalman,
         FilterKind::Unscented,
         FilterKind::AdditiveUnscented,
         FilterKind::IteratedExtendedKalman,
+        FilterKind::SquareRootUnscented,
+        FilterKind::AdditiveSquareRootUnscented,
     ];
 
     /// The filter's name.
@@ -54,6 +63,8 @@ impl FilterKind {
             FilterKind::Unscented => "ukf",
             FilterKind::AdditiveUnscented => "ukf-additive",
             FilterKind::IteratedExtendedKalman => "iekf",
+            FilterKind::SquareRootUnscented => "sr-ukf",
+            FilterKind::AdditiveSquareRootUnscented => "sr-ukf-additive",
         }
     }
 
@@ -75,6 +86,14 @@ impl FilterKind {
             FilterKind::IteratedExtendedKalman => {
                 "iterated extended Kalman filter: the EKF whose update relinearises the measurement at its own \
                  estimate (Gauss-Newton, up to 10 times); the EKF for a linear measurement"
+            }
+            FilterKind::SquareRootUnscented => {
+                "the augmented UKF in square-root form (Van der Merwe & Wan 2001): propagates the Cholesky factor \
+                 of P by QR, sigma points without a factorisation, positive semi-definite by construction"
+            }
+            FilterKind::AdditiveSquareRootUnscented => {
+                "the additive-noise UKF in square-root form (Van der Merwe & Wan 2001): propagates the Cholesky \
+                 factor of P by QR, sigma points without a factorisation, positive semi-definite by construction"
             }
         }
     }
@@ -100,12 +119,20 @@ pub type PaperExtendedKalmanFilter = ExtendedKalmanFilter<12, 4>;
 pub type PaperUnscentedKalmanFilter = UnscentedKalmanFilter<12, 4, 28, 57>;
 /// Additive UKF on the paper's 12-state model: `S = 2·12 + 1 = 25`.
 pub type PaperAdditiveUnscentedKalmanFilter = AdditiveUnscentedKalmanFilter<12, 4, 25>;
+/// The augmented square-root UKF on the paper's 12-state model: `L = 28`, `S = 57`.
+pub type PaperSquareRootUnscentedKalmanFilter = SquareRootUnscentedKalmanFilter<12, 4, 28, 57>;
+/// The additive square-root UKF on the paper's 12-state model: `S = 25`.
+pub type PaperAdditiveSquareRootUnscentedKalmanFilter = AdditiveSquareRootUnscentedKalmanFilter<12, 4, 25>;
 /// EKF on the consistent 8-state five-bar model.
 pub type ConsistentExtendedKalmanFilter = ExtendedKalmanFilter<8, 4>;
 /// Augmented UKF on the consistent 8-state model: `L = 8 + 8 + 4 = 20`, `S = 41`.
 pub type ConsistentUnscentedKalmanFilter = UnscentedKalmanFilter<8, 4, 20, 41>;
 /// Additive UKF on the consistent 8-state model: `S = 17`.
 pub type ConsistentAdditiveUnscentedKalmanFilter = AdditiveUnscentedKalmanFilter<8, 4, 17>;
+/// The augmented square-root UKF on the consistent 8-state model: `L = 20`, `S = 41`.
+pub type ConsistentSquareRootUnscentedKalmanFilter = SquareRootUnscentedKalmanFilter<8, 4, 20, 41>;
+/// The additive square-root UKF on the consistent 8-state model: `S = 17`.
+pub type ConsistentAdditiveSquareRootUnscentedKalmanFilter = AdditiveSquareRootUnscentedKalmanFilter<8, 4, 17>;
 
 /// A model the filters run on: a robot in one formulation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -266,6 +293,8 @@ pub struct EstimatorSpec<'a> {
     pub process_noise: Option<&'a [f64]>,
     /// R (m × m).
     pub measurement_noise: Option<&'a [f64]>,
+    /// The period (s) Q is the noise of (the formulation's: the paper's 14 ms step).
+    pub process_noise_period: Option<f64>,
     /// α, β, κ of the unscented filters.
     pub scaling: UnscentedScaling,
     /// What to do when a covariance cannot be factorised.
@@ -274,11 +303,13 @@ pub struct EstimatorSpec<'a> {
     pub innovation_gate: Option<InnovationGate>,
     /// Where x̂₀ comes from.
     pub initialisation: Initialisation,
+    /// Stuck-sensor detection ([`crate::estimate::stuck`]; `None`: none).
+    pub stuck_detection: Option<StuckDetection>,
 }
 
 impl Default for EstimatorSpec<'_> {
     /// The paper's augmented UKF with its settings: α = 0.001, β = 2, κ = 0, jitter repair, no
-    /// gate, x̂₀ as given.
+    /// gate, x̂₀ as given; stuck sensors detected ([`StuckDetection::DEFAULT`]).
     fn default() -> Self {
         Self {
             filter: FilterKind::Unscented,
@@ -286,10 +317,12 @@ impl Default for EstimatorSpec<'_> {
             initial_covariance: None,
             process_noise: None,
             measurement_noise: None,
+            process_noise_period: None,
             scaling: UnscentedScaling::PAPER,
             repair: RepairPolicy::default(),
             innovation_gate: None,
             initialisation: Initialisation::AsGiven,
+            stuck_detection: Some(StuckDetection::DEFAULT),
         }
     }
 }
@@ -316,6 +349,9 @@ impl EstimatorSpec<'_> {
         if let Some(values) = self.measurement_noise {
             settings.measurement_noise = row_major("measurement noise covariance R", values)?;
         }
+        if let Some(period) = self.process_noise_period {
+            settings.process_noise_period = Some(period);
+        }
         Ok(settings.with_repair(self.repair).with_innovation_gate(self.innovation_gate))
     }
 }
@@ -333,8 +369,8 @@ fn row_major<const N: usize>(name: &str, values: &[f64]) -> Result<SMatrix<f64, 
 }
 
 /// Builds `spec`'s filter on `model` of `NX` states (`NU` inputs, `NZ` measurements, `NY`
-/// outputs), the additive UKF with `S` sigma points, the augmented one with dimension `L` and
-/// `SA` sigma points; `defaults` are the model's settings.
+/// outputs), the additive UKFs (plain and square-root) with `S` sigma points, the augmented ones
+/// with dimension `L` and `SA` sigma points; `defaults` are the model's settings.
 ///
 /// # Errors
 /// As [`EstimationModel::build`].
@@ -357,6 +393,9 @@ where
     M: Model<NX, NU, NZ> + Outputs<NX, NU, NY> + Clone + Send + Sync + 'static,
 {
     let settings = spec.settings(defaults)?;
+    if let Some(detection) = spec.stuck_detection {
+        detection.validate()?;
+    }
     Ok(match spec.filter {
         FilterKind::ExtendedKalman => engine::<_, _, NX, NU, NZ, NY>(model, ExtendedKalmanFilter::new(settings)?, spec),
         FilterKind::IteratedExtendedKalman => {
@@ -372,6 +411,16 @@ where
             AdditiveUnscentedKalmanFilter::<NX, NZ, S>::new(settings, spec.scaling)?,
             spec,
         ),
+        FilterKind::SquareRootUnscented => engine::<_, _, NX, NU, NZ, NY>(
+            model,
+            SquareRootUnscentedKalmanFilter::<NX, NZ, L, SA>::new(settings, spec.scaling)?,
+            spec,
+        ),
+        FilterKind::AdditiveSquareRootUnscented => engine::<_, _, NX, NU, NZ, NY>(
+            model,
+            AdditiveSquareRootUnscentedKalmanFilter::<NX, NZ, S>::new(settings, spec.scaling)?,
+            spec,
+        ),
     })
 }
 
@@ -384,5 +433,8 @@ where
     F: Filter<NX, NU, NZ> + Clone + Send + Sync + 'static,
     M: Model<NX, NU, NZ> + Outputs<NX, NU, NY> + Clone + Send + Sync + 'static,
 {
-    Box::new(Estimator::<F, M, NX, NU, NZ, NY>::new(model, filter, spec.initialisation))
+    Box::new(
+        Estimator::<F, M, NX, NU, NZ, NY>::new(model, filter, spec.initialisation)
+            .with_stuck_detection(spec.stuck_detection),
+    )
 }

@@ -36,6 +36,8 @@ pub struct EstimationRun {
     pub normalised_innovation_squared: Vec<f64>,
     /// Measurement components used per row; 0 if the update was skipped.
     pub rows_used: Vec<usize>,
+    /// Per row, the channels found stuck and not fused, as bits (channel `i` is bit `i`).
+    pub stuck: Vec<u32>,
     /// The filter's diagnostics at the end, with the repairs made for the output moments.
     pub diagnostics: Diagnostics,
 }
@@ -58,6 +60,7 @@ pub fn run(estimator: &mut dyn OnlineEstimator, log: &Log<'_>) -> Result<Estimat
         innovations: vec![0.0; rows * dims.measurements],
         normalised_innovation_squared: Vec::with_capacity(rows),
         rows_used: Vec::with_capacity(rows),
+        stuck: Vec::with_capacity(rows),
         diagnostics: Diagnostics::default(),
     };
     let mut output_repairs = RepairRecord::default();
@@ -82,6 +85,7 @@ pub fn run(estimator: &mut dyn OnlineEstimator, log: &Log<'_>) -> Result<Estimat
         estimator.innovation_to(&mut run.innovations[k * m..(k + 1) * m])?;
         run.normalised_innovation_squared.push(summary.normalised_innovation_squared);
         run.rows_used.push(summary.rows_used);
+        run.stuck.push(summary.stuck);
     }
     run.diagnostics = estimator.diagnostics().with_output_repairs(output_repairs);
     Ok(run)

@@ -16,7 +16,8 @@ pub struct FilterSettings<const NX: usize, const NZ: usize> {
     pub initial_state: SVector<f64, NX>,
     /// Initial state covariance P₀: symmetric positive definite.
     pub initial_covariance: SMatrix<f64, NX, NX>,
-    /// Process noise covariance Q of `w` per filter step: symmetric positive semi-definite.
+    /// Process noise covariance Q of `w` over [`FilterSettings::process_noise_period`] (per
+    /// filter step if that is `None`): symmetric positive semi-definite.
     pub process_noise: SMatrix<f64, NX, NX>,
     /// Measurement noise covariance R of `v`: symmetric positive definite.
     pub measurement_noise: SMatrix<f64, NZ, NZ>,
@@ -25,6 +26,10 @@ pub struct FilterSettings<const NX: usize, const NZ: usize> {
     /// Innovation gate: a component whose normalised innovation `ν_i² / S_ii` exceeds its χ²
     /// threshold is rejected as an outlier and treated as missing; `None` gates nothing.
     pub innovation_gate: Option<InnovationGate>,
+    /// The time T (s) that Q is the process noise of: a step of Δt adds `Q Δt / T`, the first
+    /// order discretisation of the continuous-time density `Q / T`, so that a dropped row (a
+    /// step of 2T) adds twice the noise of one step. `None`: Q per step, whatever its length.
+    pub process_noise_period: Option<f64>,
 }
 
 impl<const NX: usize, const NZ: usize> FilterSettings<NX, NZ> {
@@ -42,6 +47,7 @@ impl<const NX: usize, const NZ: usize> FilterSettings<NX, NZ> {
             measurement_noise,
             repair: RepairPolicy::default(),
             innovation_gate: None,
+            process_noise_period: None,
         }
     }
 
@@ -49,6 +55,12 @@ impl<const NX: usize, const NZ: usize> FilterSettings<NX, NZ> {
     #[must_use]
     pub fn with_repair(self, repair: RepairPolicy) -> Self {
         Self { repair, ..self }
+    }
+
+    /// The same settings with Q over `period` seconds (`None`: Q per step).
+    #[must_use]
+    pub fn with_process_noise_period(self, period: Option<f64>) -> Self {
+        Self { process_noise_period: period, ..self }
     }
 
     /// The same settings with an innovation gate (`None`: no gate).
@@ -70,6 +82,11 @@ pub(crate) struct ValidatedSettings<const NX: usize, const NZ: usize> {
 }
 
 impl<const NX: usize, const NZ: usize> ValidatedSettings<NX, NZ> {
+    /// The factor `Δt / T` of Q for a step of `time_step` (1 without a period).
+    pub fn process_noise_scale(&self, time_step: f64) -> f64 {
+        self.settings.process_noise_period.map_or(1.0, |period| time_step / period)
+    }
+
     pub fn new(settings: &FilterSettings<NX, NZ>) -> Result<Self, Error> {
         const { assert!(NX > 0 && NZ > 0, "a filter needs at least one state and one measurement") };
         require_finite_vector("initial state x0", &settings.initial_state)?;
@@ -80,6 +97,14 @@ impl<const NX: usize, const NZ: usize> ValidatedSettings<NX, NZ> {
         let measurement_noise =
             validate_covariance("measurement noise covariance R", &settings.measurement_noise, Definiteness::Positive)?;
         settings.repair.validate()?;
+        if let Some(period) = settings.process_noise_period {
+            if !(period.is_finite() && period > 0.0) {
+                return Err(EstimationError::Input(format!(
+                    "process noise period = {period} s: must be a positive time (the period Q is the noise of)"
+                ))
+                .into());
+            }
+        }
         if let Some(gate) = settings.innovation_gate {
             if !(gate.threshold.is_finite() && gate.threshold > 0.0) {
                 return Err(EstimationError::Input(format!(
@@ -97,6 +122,7 @@ impl<const NX: usize, const NZ: usize> ValidatedSettings<NX, NZ> {
                 measurement_noise,
                 repair: settings.repair,
                 innovation_gate: settings.innovation_gate,
+                process_noise_period: settings.process_noise_period,
             },
             process_noise_factor: square_root(&process_noise),
             measurement_noise_factor: square_root(&measurement_noise),

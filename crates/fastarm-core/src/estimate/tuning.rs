@@ -215,6 +215,9 @@ pub struct Tuned {
     pub process_noise: Vec<f64>,
     /// Learned R, row-major.
     pub measurement_noise: Vec<f64>,
+    /// The period (s) the learned Q is the noise of, as the filter scales it (see
+    /// [`crate::estimate::FilterSettings::process_noise_period`]); `None`: per step.
+    pub process_noise_period: Option<f64>,
     /// The fit with the starting Q and R.
     pub before: Fit,
     /// The fit with the learned ones.
@@ -280,6 +283,7 @@ pub fn tune<const NX: usize, const NZ: usize>(
         variances,
         process_noise: q,
         measurement_noise: r,
+        process_noise_period: None,
         before,
         after,
         convergence,
@@ -541,11 +545,17 @@ where
             let (mut mean, mut std) = ([0.0; NX], [0.0; NX]);
             base.state_to(&mut mean, &mut std, None)?;
             let input = SVector::<f64, NU>::from_column_slice(&log.inputs[..NU]);
-            NoiseBasis::physical(model, &SVector::from(mean), &input, median_step(log.times))?
+            let dt = median_step(log.times);
+            let mut basis = NoiseBasis::physical(model, &SVector::from(mean), &input, dt)?;
+            // The filter scales Q by Δt / T: over T, so that a median step gets σ² Γ Γᵀ.
+            let scale = settings.process_noise_period.map_or(1.0, |period| period / dt);
+            basis.process.iter_mut().for_each(|b| *b *= scale);
+            basis
         }
     };
     let start = basis.start(&settings.process_noise, &settings.measurement_noise);
-    tune(build, &basis, &start, log, options)
+    let tuned = tune(build, &basis, &start, log, options)?;
+    Ok(Tuned { process_noise_period: settings.process_noise_period, ..tuned })
 }
 
 fn median_step(times: &[f64]) -> f64 {

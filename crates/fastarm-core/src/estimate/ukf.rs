@@ -101,7 +101,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize, const L: usize, const S:
     /// # Equations
     /// ```text
     /// χ^a_{k−1}   = [x̂^a, x̂^a + γ √P^a, x̂^a − γ √P^a]            [E (4.6)], x̂^a = (x̂, 0, 0),
-    ///                                                            P^a = blockdiag(P, Q, R) [E (4.5)]
+    ///                                                            P^a = blockdiag(P, Q Δt/T, R) [E (4.5)]
     /// χ^x_{k|k−1} = F(χ^x_{k−1}, u) + χ^w_{k−1}                   [E (4.7)], additive noise
     /// x̂⁻          = Σ W^m_i χ^x_{i,k|k−1}                         [E (4.7)]
     /// P⁻          = Σ W^c_i (χ^x_i − x̂⁻)(χ^x_i − x̂⁻)ᵀ               [E (4.7)], Q enters through χ^w
@@ -118,7 +118,9 @@ impl<const NX: usize, const NU: usize, const NZ: usize, const L: usize, const S:
         diagnostics.state_covariance.record(repair);
         // [E (4.7)]: F(χ^x) + χ^w.
         let mut states = propagate::<M, NX, NU, NZ, S>(model, &points, input, time_step);
-        add_block::<NX, S, L>(&mut states, &self.settings.process_noise_factor, NX, self.weights.spread);
+        // √(Q Δt / T): the noise points scaled with the step.
+        let factor = self.settings.process_noise_factor * self.settings.process_noise_scale(time_step).sqrt();
+        add_block::<NX, S, L>(&mut states, &factor, NX, self.weights.spread);
         let centred = CentredPoints::new(&states, &self.weights);
         // [E (4.7)]
         let state = centred.mean();

@@ -84,7 +84,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize, const S: usize> Filter<N
     /// χ_{k−1}  = [x̂, x̂ + γ √P, x̂ − γ √P]                 [E (4.1)], L = NX
     /// χ_i⁻     = F(χ_{i,k−1}, u)                         [E (4.2)]
     /// x̂⁻       = Σ W^m_i χ_i⁻                             [E (4.3)], relative to χ_0⁻
-    /// P⁻       = Σ W^c_i (χ_i⁻ − x̂⁻)(χ_i⁻ − x̂⁻)ᵀ + Q      [E (4.3)], additive noise
+    /// P⁻       = Σ W^c_i (χ_i⁻ − x̂⁻)(χ_i⁻ − x̂⁻)ᵀ + Q Δt/T [E (4.3)], additive noise
     /// ```
     fn predict<M: Model<NX, NU, NZ>>(
         &mut self,
@@ -102,7 +102,8 @@ impl<const NX: usize, const NU: usize, const NZ: usize, const S: usize> Filter<N
             CentredPoints::new(&propagate::<M, NX, NU, NZ, S>(model, &points, input, time_step), &self.weights);
         // [E (4.3)]
         let state = propagated.mean();
-        let covariance = symmetrise(&(propagated.covariance(&self.weights) + self.settings.settings.process_noise));
+        let noise = self.settings.settings.process_noise * self.settings.process_noise_scale(time_step);
+        let covariance = symmetrise(&(propagated.covariance(&self.weights) + noise));
         check_finite_result("UKF prediction", &state, &covariance)?;
         if self.keep_cross {
             // Σ W^c (χ_i − x̂)(F(χ_i) − x̂⁻)ᵀ, for the smoother (Särkkä 2008).

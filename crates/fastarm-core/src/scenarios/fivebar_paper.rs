@@ -68,7 +68,8 @@ pub const UNSCENTED: [f64; 3] = [0.001, 2.0, 0.0];
 /// Sub-step of the reference integrator that simulates the truth: 1 ms `[docs/fivebar.md]`.
 pub const TRUTH_STEP: f64 = 0.001;
 
-/// The paper's x₀, P₀, Q and R for the 12-state model, default repair policy.
+/// The paper's x₀, P₀, Q and R for the 12-state model, default repair policy; Q is the noise
+/// of the paper's 14 ms step, scaled with the step for other ones `[docs/fivebar.md, decision 33]`.
 pub fn paper_settings() -> FilterSettings<12, 4> {
     FilterSettings::new(
         SVector::from(INITIAL_STATE),
@@ -76,6 +77,7 @@ pub fn paper_settings() -> FilterSettings<12, 4> {
         SMatrix::from_diagonal(&SVector::from(PROCESS_NOISE)),
         SMatrix::from_diagonal(&SVector::from(MEASUREMENT_NOISE)),
     )
+    .with_process_noise_period(Some(SAMPLE_PERIOD))
 }
 
 /// The consistent settings for the `encoders` formulation `[docs/estimation.md, formulations]`:
@@ -90,6 +92,7 @@ pub fn encoder_settings() -> FilterSettings<8, 6> {
         consistent.process_noise,
         SMatrix::from_diagonal(&SVector::from([r[(0, 0)], r[(1, 1)], r[(0, 0)], r[(1, 1)], r[(2, 2)], r[(3, 3)]])),
     )
+    .with_process_noise_period(consistent.process_noise_period)
 }
 
 /// The paper's settings restricted to the 8 physical states: the consistent formulation has no
@@ -103,4 +106,5 @@ pub fn consistent_settings() -> FilterSettings<8, 4> {
         paper.process_noise.fixed_view::<8, 8>(0, 0).into_owned(),
         paper.measurement_noise,
     )
+    .with_process_noise_period(paper.process_noise_period)
 }
