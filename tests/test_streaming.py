@@ -10,6 +10,7 @@ import pytest
 import fastarm
 from fastarm import fivebar
 from fastarm.io.logs import read_log
+from fastarm.io.measurements import iter_measurements, write_table
 from fastarm.streaming import OUTPUT_COLUMNS, estimate_file
 
 
@@ -65,3 +66,27 @@ def test_a_time_that_goes_back_at_a_batch_boundary_names_its_row(tmp_path):
         read_log(path)
     with pytest.raises(fastarm.InputError, match="batch_rows = 0"):
         estimate_file(path, output, batch_rows=0)
+
+
+@pytest.mark.parametrize("batch_rows", [1, 97, 10**6])
+def test_a_csv_log_streams_to_the_same_estimates(tmp_path, log, batch_rows):
+    sim, z, _ = log
+    source = tmp_path / "log.csv"
+    write_table(source, ("t", *fivebar.MEASUREMENT_COLUMNS, "u1", "u2"), np.column_stack([sim.t, z, sim.inputs]))
+    output = tmp_path / "est.parquet"
+    estimate_file(source, output, filter="ekf", batch_rows=batch_rows)
+    whole = fastarm.estimate("fivebar", "ekf", "consistent", t=sim.t, z=z, u=sim.inputs)
+    np.testing.assert_array_equal(read_table(output)["dddq_l2"], whole.estimate("dddq_l2"))
+    batches = list(iter_measurements(source, batch_rows))
+    assert sum(b.t.size for b in batches) == sim.t.size and batches[0].t.size == min(batch_rows, sim.t.size)
+
+
+def test_a_csv_time_that_goes_back_at_a_batch_boundary_names_its_line(tmp_path):
+    source = tmp_path / "bad.csv"
+    source.write_text("t,q_l1,q_l2\n0,1,1\n0.1,1,1\n0.2,1,1\n0.15,1,1\n0.3,1,1\n")
+    for batch_rows in (3, 2, None):
+        with pytest.raises(fastarm.DataError, match=r"bad.csv, line 5, column 't': time 0.15 is not greater than"):
+            if batch_rows is None:
+                read_log(source)
+            else:
+                list(iter_measurements(source, batch_rows))

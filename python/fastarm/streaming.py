@@ -2,9 +2,10 @@
 
 The rows go through one estimator of the core (:class:`fastarm._core.OnlineEstimator`) batch
 after batch, so the estimates are those of :func:`fastarm.estimate` on the whole log, bit for
-bit; each batch's estimates are written before the next batch is read. A Parquet log is read
-batch by batch (:func:`fastarm.io.parquet.iter_parquet`); a CSV log or a bag is read whole and
-then run in batches (its output still streams). The output is written to a temporary file and
+bit; each batch's estimates are written before the next batch is read. Parquet and CSV logs are
+read batch by batch (:func:`fastarm.io.parquet.iter_parquet`,
+:func:`fastarm.io.measurements.iter_measurements`); a bag is read whole (its messages must be
+put in time order) and then run in batches (its output still streams). The output is written to a temporary file and
 renamed when complete. See docs/estimation.md, "Long logs".
 """
 
@@ -22,7 +23,7 @@ from .errors import InputError
 from .estimation import STUCK_AFTER, check_rows, online
 from .io.atomic import atomic_output
 from .io.logs import log_format, output_format, read_log
-from .io.measurements import Measurements, write_rows
+from .io.measurements import Measurements, iter_measurements, write_rows
 from .io.parquet import BATCH_ROWS, ParquetTableWriter, iter_parquet
 
 __all__ = ["BATCH_ROWS", "OUTPUT_COLUMNS", "estimate_file"]
@@ -131,8 +132,10 @@ def estimate_file(
 
 
 def _batches(source: Path, batch_rows: int, topic, joints, motor_joints) -> tuple[Iterator[Measurements], int]:
-    if log_format(source) == "parquet" and topic is None and joints is None and motor_joints is None:
-        return iter_parquet(source, batch_rows), 0
+    kind = log_format(source)
+    if kind != "bag" and topic is None and joints is None and motor_joints is None:
+        read = iter_parquet if kind == "parquet" else iter_measurements
+        return read(source, batch_rows), 0
     whole = read_log(source, topic=topic, joints=joints, motor_joints=motor_joints)
     return _slices(whole, batch_rows), whole.reordered
 

@@ -1,6 +1,8 @@
 //! Criterion benchmarks of the five-bar estimators on the paper's problem: one filter step
 //! (time update and measurement update) of the EKF, the paper's augmented UKF and the additive
-//! UKF on the 12-state model, one RK4 step of each formulation, the EKF's Jacobian of the RK4 map,
+//! UKF on the 12-state model (the EKF also with the automatic Jacobian it had before the
+//! analytic one, side by side), one RK4 step of each formulation, the EKF's Jacobian of the RK4
+//! map (analytic and automatic),
 //! and whole 714-step runs of the runner (with output moments and stored results), as
 //! `fastarm.estimate` makes them.
 //!
@@ -24,7 +26,7 @@ use fastarm_core::estimate::registry::{
 };
 use fastarm_core::estimate::run::{Log as FlatLog, run};
 use fastarm_core::estimate::{EstimationModel, EstimatorSpec, Filter, FilterKind, UnscentedScaling};
-use fastarm_core::integrate::{ReferenceIntegrator, discrete_step};
+use fastarm_core::integrate::{ReferenceIntegrator, discrete_jacobian, discrete_step};
 use fastarm_core::models::fivebar::{FiveBarConsistent, FiveBarPaper};
 use fastarm_core::scenarios::fivebar_paper as paper;
 use fastarm_core::scenarios::fivebar_paper::paper_settings;
@@ -97,23 +99,50 @@ fn paper_log() -> Log {
 }
 
 /// `filter` after the first `SETTLE + 1` rows of `log` (rows `0..=SETTLE`).
-fn settled<F: Filter<12, 2, 4>>(mut filter: F, log: &Log) -> F {
-    let model = FiveBarPaper::default();
-    filter.update(&model, &log.measurements[0]).expect("update");
+fn settled<F: Filter<12, 2, 4>, M: Model<12, 2, 4>>(mut filter: F, model: &M, log: &Log) -> F {
+    filter.update(model, &log.measurements[0]).expect("update");
     for k in 1..=SETTLE {
-        filter.predict(&model, &log.inputs[k - 1], paper::SAMPLE_PERIOD).expect("predict");
-        filter.update(&model, &log.measurements[k]).expect("update");
+        filter.predict(model, &log.inputs[k - 1], paper::SAMPLE_PERIOD).expect("predict");
+        filter.update(model, &log.measurements[k]).expect("update");
     }
     filter
+}
+
+/// The paper's model with the transition Jacobian by automatic differentiation over its 8
+/// driving states, as before the analytic one: the before of the before/after.
+struct AutomaticJacobian(FiveBarPaper);
+
+impl Model<12, 2, 4> for AutomaticJacobian {
+    const NAME: &'static str = "fivebar-paper-automatic-jacobian";
+    const STATES: [fastarm_core::Quantity; 12] = FiveBarPaper::STATES;
+    const INPUTS: [fastarm_core::Quantity; 2] = FiveBarPaper::INPUTS;
+    const MEASUREMENTS: [fastarm_core::Quantity; 4] = FiveBarPaper::MEASUREMENTS;
+    const DRIVING_STATES: usize = 8;
+
+    fn dynamics<T: fastarm_core::Real>(&self, x: &SVector<T, 12>, u: &SVector<f64, 2>) -> SVector<T, 12> {
+        self.0.dynamics(x, u)
+    }
+
+    fn measure<T: fastarm_core::Real>(&self, x: &SVector<T, 12>) -> SVector<T, 4> {
+        self.0.measure(x)
+    }
+
+    fn transition_jacobian(
+        &self,
+        x: &SVector<f64, 12>,
+        u: &SVector<f64, 2>,
+        dt: f64,
+    ) -> (SVector<f64, 12>, SMatrix<f64, 12, 12>) {
+        discrete_jacobian::<Self, 8, 12, 2, 4>(self, x, u, dt)
+    }
 }
 
 /// One step (predict + update) of a filter running through the log's rows after `SETTLE`, as
 /// in a real-time loop; at the log's end it restarts from the settled state (one clone per 600
 /// steps, a negligible share of the time).
-fn bench_step<F: Filter<12, 2, 4> + Clone>(c: &mut Bench, name: &str, filter: F) {
+fn bench_step<F: Filter<12, 2, 4> + Clone, M: Model<12, 2, 4>>(c: &mut Bench, name: &str, filter: F, model: &M) {
     let log = paper_log();
-    let model = FiveBarPaper::default();
-    let start = settled(filter, &log);
+    let start = settled(filter, model, &log);
     let mut filter = start.clone();
     let mut row = SETTLE + 1;
     c.bench_function(name, |b| {
@@ -122,8 +151,8 @@ fn bench_step<F: Filter<12, 2, 4> + Clone>(c: &mut Bench, name: &str, filter: F)
                 filter = start.clone();
                 row = SETTLE + 1;
             }
-            filter.predict(&model, black_box(&log.inputs[row - 1]), paper::SAMPLE_PERIOD).expect("predict");
-            let report = filter.update(&model, black_box(&log.measurements[row])).expect("update");
+            filter.predict(model, black_box(&log.inputs[row - 1]), paper::SAMPLE_PERIOD).expect("predict");
+            let report = filter.update(model, black_box(&log.measurements[row])).expect("update");
             row += 1;
             report
         })
@@ -151,18 +180,19 @@ fn scaling() -> UnscentedScaling {
 
 fn ekf_step(c: &mut Bench) {
     let filter = PaperExtendedKalmanFilter::new(paper_settings()).expect("paper settings are valid");
-    bench_step(c, "ekf_step/paper", filter);
+    bench_step(c, "ekf_step/paper", filter.clone(), &FiveBarPaper::default());
+    bench_step(c, "ekf_step/paper_automatic_jacobian", filter, &AutomaticJacobian(FiveBarPaper::default()));
 }
 
 fn ukf_additive_step(c: &mut Bench) {
     let filter =
         PaperAdditiveUnscentedKalmanFilter::new(paper_settings(), scaling()).expect("paper settings are valid");
-    bench_step(c, "ukf_additive_step/paper", filter);
+    bench_step(c, "ukf_additive_step/paper", filter, &FiveBarPaper::default());
 }
 
 fn ukf_step(c: &mut Bench) {
     let filter = PaperUnscentedKalmanFilter::new(paper_settings(), scaling()).expect("paper settings are valid");
-    bench_step(c, "ukf_step/paper_l28", filter);
+    bench_step(c, "ukf_step/paper_l28", filter, &FiveBarPaper::default());
 }
 
 fn rk4_step(c: &mut Bench) {
@@ -185,6 +215,10 @@ fn ekf_jacobian(c: &mut Bench) {
     let model = FiveBarPaper::default();
     c.bench_function("ekf_jacobian/paper", |b| {
         b.iter(|| model.transition_jacobian(black_box(&x12), &u, paper::SAMPLE_PERIOD))
+    });
+    let automatic = AutomaticJacobian(model);
+    c.bench_function("ekf_jacobian/paper_automatic", |b| {
+        b.iter(|| automatic.transition_jacobian(black_box(&x12), &u, paper::SAMPLE_PERIOD))
     });
 }
 

@@ -1,9 +1,11 @@
-//! The work that [`Model::DRIVING_STATES`] lets the filters skip changes no number: the paper's
-//! 12-state five-bar (8 driving states) filtered as it is and wrapped as a model that declares
-//! all 12 states driving gives bit-identical estimates, covariances and reports over the paper
-//! scenario, for the EKF (Jacobian over 8 directions) and both UKFs (sigma points that moved only
-//! x9..x12 reuse the centre's RK4 increment); and the shortcut does skip work: a UKF time update
-//! integrates 17 sigma points, not 25 or 57.
+//! The work that [`Model::DRIVING_STATES`] and the five-bar's analytic transition Jacobian let
+//! the filters skip changes no number beyond rounding: the paper's 12-state five-bar (8 driving
+//! states, analytic Jacobian) filtered as it is and wrapped as a model that declares all 12
+//! states driving (automatic Jacobian over all 12) gives bit-identical estimates, covariances and
+//! reports over the paper scenario for both UKFs (sigma points that moved only x9..x12 reuse the
+//! centre's RK4 increment), and for the EKF the same to 1e-12 of each matrix's largest entry
+//! (the two Jacobians agree to rounding, `tests/fivebar_jacobian.rs`); and the shortcut does
+//! skip work: a UKF time update integrates 17 sigma points, not 25 or 57.
 
 use fastarm_core::estimate::registry::{
     PaperAdditiveUnscentedKalmanFilter, PaperExtendedKalmanFilter, PaperUnscentedKalmanFilter,
@@ -115,26 +117,32 @@ where
     out
 }
 
-fn assert_same<F: Filter<12, 2, 4> + Clone>(filter: F) {
+/// Equal to `tolerance` of each quantity's largest entry (0: bit for bit).
+fn assert_same<F: Filter<12, 2, 4> + Clone>(filter: F, tolerance: f64) {
     let shortcut = estimates(filter.clone(), &FiveBarPaper::default());
     let full = estimates(filter, &AllDriving(FiveBarPaper::default()));
     assert_eq!(shortcut.len(), 715);
-    for (k, (a, b)) in shortcut.iter().zip(&full).enumerate() {
-        assert_eq!(a, b, "row {k}");
+    for (k, ((x, p), (x_full, p_full))) in shortcut.iter().zip(&full).enumerate() {
+        if tolerance == 0.0 {
+            assert_eq!((x, p), (x_full, p_full), "row {k}");
+        } else {
+            assert!((x - x_full).abs().max() <= tolerance * x_full.abs().max(), "state at row {k}");
+            assert!((p - p_full).abs().max() <= tolerance * p_full.abs().max(), "covariance at row {k}");
+        }
     }
 }
 
 #[test]
 fn ekf_over_the_driving_states_is_the_full_ekf() {
-    assert_same(PaperExtendedKalmanFilter::new(paper_settings()).unwrap());
+    assert_same(PaperExtendedKalmanFilter::new(paper_settings()).unwrap(), 1e-12);
 }
 
 #[test]
 fn additive_ukf_reusing_increments_is_the_full_additive_ukf() {
-    assert_same(PaperAdditiveUnscentedKalmanFilter::new(paper_settings(), UnscentedScaling::PAPER).unwrap());
+    assert_same(PaperAdditiveUnscentedKalmanFilter::new(paper_settings(), UnscentedScaling::PAPER).unwrap(), 0.0);
 }
 
 #[test]
 fn augmented_ukf_reusing_increments_is_the_full_augmented_ukf() {
-    assert_same(PaperUnscentedKalmanFilter::new(paper_settings(), UnscentedScaling::PAPER).unwrap());
+    assert_same(PaperUnscentedKalmanFilter::new(paper_settings(), UnscentedScaling::PAPER).unwrap(), 0.0);
 }

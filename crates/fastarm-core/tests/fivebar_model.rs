@@ -163,8 +163,15 @@ proptest! {
         let x = SVector::from(x);
         let (value, jac) = model.transition_jacobian(&x, &paper_u(), dt);
         prop_assert!((value - discrete_step(&model, &x, &paper_u(), dt)).norm() == 0.0);
-        // Over the 8 driving states, or over all 12: the same numbers.
-        prop_assert_eq!((value, jac), discrete_jacobian::<_, 12, 12, 2, 4>(&model, &x, &paper_u(), dt));
+        // The model's analytic Jacobian is the automatic one to rounding; automatic
+        // differentiation over the 8 driving states or over all 12 gives the same numbers.
+        let (automatic_value, automatic) = discrete_jacobian::<_, 12, 12, 2, 4>(&model, &x, &paper_u(), dt);
+        prop_assert_eq!(value, automatic_value);
+        prop_assert!((jac - automatic).abs().max() <= 1e-12 * automatic.abs().max());
+        prop_assert_eq!(
+            discrete_jacobian::<_, 8, 12, 2, 4>(&model, &x, &paper_u(), dt),
+            (automatic_value, automatic)
+        );
         let numeric = central_jacobian(|x| discrete_step(&model, x, &paper_u(), dt), &x);
         let err = (jac - numeric).abs().max();
         prop_assert!(err < 1e-6 * (1.0 + jac.abs().max()), "max error {err:e}");

@@ -18,7 +18,7 @@ import array
 import csv
 import math
 import os
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,6 +29,7 @@ from ..fivebar import INPUT_COLUMNS, MEASUREMENT_COLUMNS, OPTIONAL_COLUMNS, TRUT
 from .atomic import atomic_output
 
 __all__ = [
+    "iter_measurements",
     "Measurements",
     "check_columns",
     "from_columns",
@@ -201,6 +202,31 @@ def read_measurements(
     than the previous one.
     """
     path = Path(path)
+    [batch] = _csv_batches(path, None, measurement_columns, input_columns, optional_columns)
+    return batch
+
+
+def iter_measurements(
+    path: str | os.PathLike[str],
+    batch_rows: int,
+    measurement_columns: Sequence[str] = MEASUREMENT_COLUMNS,
+    input_columns: Sequence[str] = INPUT_COLUMNS,
+    optional_columns: Sequence[str] = OPTIONAL_COLUMNS,
+) -> Iterator[Measurements]:
+    """The log of :func:`read_measurements` as consecutive validated batches of ``batch_rows``
+    rows, for logs too long to hold: the same errors, naming the line; a time not greater than
+    the last one of the previous batch is one too."""
+    return _csv_batches(Path(path), batch_rows, measurement_columns, input_columns, optional_columns)
+
+
+def _csv_batches(
+    path: Path,
+    batch_rows: int | None,
+    measurement_columns: Sequence[str],
+    input_columns: Sequence[str],
+    optional_columns: Sequence[str],
+) -> Iterator[Measurements]:
+    """Batches of ``batch_rows`` data rows (None: one batch of them all)."""
     try:
         with path.open(newline="", encoding="utf-8") as stream:
             rows = csv.reader(stream)
@@ -209,8 +235,8 @@ def read_measurements(
             if not any(header):
                 raise DataError(f"{path}: empty file; expected a header line with the columns {','.join(required)}")
             check_columns(str(path), header, required)
-            values = array.array("d")
-            lines = array.array("q")
+            values, lines = array.array("d"), array.array("q")
+            previous = None
             for line, row in enumerate(rows, start=2):
                 if not any(cell.strip() for cell in row):
                     continue
@@ -218,14 +244,31 @@ def read_measurements(
                     raise DataError(f"{path}, line {line}: {len(row)} cells, the header has {len(header)}")
                 values.extend(_number(cell, path, line, name) for cell, name in zip(row, header, strict=True))
                 lines.append(line)
+                if batch_rows is not None and len(lines) == batch_rows:
+                    batch = _csv_batch(
+                        path, header, values, lines, previous, measurement_columns, input_columns, optional_columns
+                    )
+                    previous = float(batch.t[-1])
+                    yield batch
+                    values, lines = array.array("d"), array.array("q")
     except FileNotFoundError:
         raise DataError(f"{path}: no such file") from None
     except (OSError, UnicodeDecodeError, csv.Error) as error:
         raise DataError(f"{path}: cannot read ({error})") from None
-    if not lines:
+    if lines:
+        yield _csv_batch(path, header, values, lines, previous, measurement_columns, input_columns, optional_columns)
+    elif previous is None:
         raise DataError(f"{path}: no data rows after the header")
+
+
+def _csv_batch(path, header, values, lines, previous, measurement_columns, input_columns, optional_columns):
     table = np.frombuffer(values, dtype=np.float64).reshape(len(lines), len(header))
     columns = {name: table[:, j] for j, name in enumerate(header)}
+    t0 = columns["t"][0]
+    if previous is not None and np.isfinite(t0) and not t0 > previous:
+        raise DataError(
+            f"{path}, line {lines[0]}, column 't': time {float(t0)!r} is not greater than the previous {previous!r}"
+        )
     return from_columns(
         str(path),
         columns,

@@ -15,7 +15,6 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::error::{Error, ParameterError};
-use crate::integrate::discrete_jacobian;
 use crate::model::{Disturbance, Model, Outputs, Quantity};
 use crate::parameters::{ParameterInfo, ParameterSet, Sign, check_each};
 use crate::scalar::Real;
@@ -223,6 +222,36 @@ pub struct Joint {
     pub b: f64,
 }
 
+/// One RK4 step of the 8 physical states ([`FiveBar::physical_transition`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PhysicalTransition {
+    /// The state after the step.
+    pub state: SVector<f64, 8>,
+    /// Its Jacobian with respect to the state before it.
+    pub jacobian: SMatrix<f64, 8, 8>,
+    /// The RK4 integrals over the step of the link jerk and snap `(jerk₁, jerk₂, snap₁, snap₂)`:
+    /// the increments of the paper model's x9..x12.
+    pub integrals: SVector<f64, 4>,
+    /// Their gradients with respect to the state before the step.
+    pub integral_gradients: SMatrix<f64, 4, 8>,
+}
+
+/// [`PhysicalTransition`] of one joint, on `(q_l, q_m, q̇_l, q̇_m)`.
+struct JointTransition {
+    state: SVector<f64, 4>,
+    jacobian: SMatrix<f64, 4, 4>,
+    integrals: SVector<f64, 2>,
+    integral_gradients: SMatrix<f64, 2, 4>,
+}
+
+/// One RK4 stage of a joint ([`Joint::stage`]).
+struct Stage {
+    rate: SVector<f64, 4>,
+    rate_sensitivity: SMatrix<f64, 4, 4>,
+    derivatives: SVector<f64, 2>,
+    derivative_sensitivity: SMatrix<f64, 2, 4>,
+}
+
 /// A link angle with its sine and cosine, computed once: the joint's terms need them several
 /// times, and for dual numbers each evaluation also carries the derivatives.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -247,6 +276,66 @@ impl Joint {
     /// Link acceleration `[E (2.5) x5', x6']`.
     pub fn link_acceleration<T: Real>(&self, ql: &LinkAngle<T>, qm: T) -> T {
         (-(ql.cos * self.gc) - (ql.angle - qm) * self.k) / self.d
+    }
+
+    /// One RK4 step of the joint's `s = (q_l, q_m, q̇_l, q̇_m)` under the motor torque `u`,
+    /// with its Jacobian and the RK4 integrals of the link jerk and snap with their gradients
+    /// ([`FiveBar::physical_transition`]).
+    fn transition(&self, s: &SVector<f64, 4>, u: f64, dt: f64) -> JointTransition {
+        let (half, sixth) = (0.5 * dt, dt / 6.0);
+        let identity = SMatrix::<f64, 4, 4>::identity();
+        let first = self.stage(s, &identity, u);
+        let (s2, m2) = (s + first.rate * half, identity + first.rate_sensitivity * half);
+        let second = self.stage(&s2, &m2, u);
+        let (s3, m3) = (s + second.rate * half, identity + second.rate_sensitivity * half);
+        let third = self.stage(&s3, &m3, u);
+        let (s4, m4) = (s + third.rate * dt, identity + third.rate_sensitivity * dt);
+        let fourth = self.stage(&s4, &m4, u);
+        let sum = |f: fn(&Stage) -> SVector<f64, 2>| (f(&first) + (f(&second) + f(&third)) * 2.0 + f(&fourth)) * sixth;
+        JointTransition {
+            state: s + (first.rate + (second.rate + third.rate) * 2.0 + fourth.rate) * sixth,
+            jacobian: identity
+                + (first.rate_sensitivity
+                    + (second.rate_sensitivity + third.rate_sensitivity) * 2.0
+                    + fourth.rate_sensitivity)
+                    * sixth,
+            integrals: sum(|stage| stage.derivatives),
+            integral_gradients: (first.derivative_sensitivity
+                + (second.derivative_sensitivity + third.derivative_sensitivity) * 2.0
+                + fourth.derivative_sensitivity)
+                * sixth,
+        }
+    }
+
+    /// One RK4 stage at `s`, whose sensitivity to the step's start is `m`: the rate `f(s)` and
+    /// `J(s) m`, the link jerk and snap and their gradients times `m`.
+    fn stage(&self, s: &SVector<f64, 4>, m: &SMatrix<f64, 4, 4>, u: f64) -> Stage {
+        let Joint { d, gc, k, j, b } = *self;
+        let ql = LinkAngle::new(s[0]);
+        let (a, am) = (self.link_acceleration(&ql, s[1]), self.motor_acceleration(u, s[0], s[1], s[3]));
+        let (a_ql, a_qm) = ((ql.sin * gc - k) / d, k / d);
+        let jacobian = SMatrix::<f64, 4, 4>::from_rows(&[
+            m.row(2).into_owned(),
+            m.row(3).into_owned(),
+            m.row(0) * a_ql + m.row(1) * a_qm,
+            (m.row(0) - m.row(1)) * (k / j) - m.row(3) * (b / j),
+        ]);
+        let jerk = [s[2] * ql.cos * gc / d, 0.0, (ql.sin * gc - k) / d, k / d];
+        let snap = [
+            (a_ql * ql.sin * gc + a * ql.cos * gc - s[2] * s[2] * ql.sin * gc - (a_ql - k / j) * k) / d,
+            (a_qm * ql.sin * gc - (a_qm + k / j) * k) / d,
+            2.0 * s[2] * ql.cos * gc / d,
+            -b * k / (j * d),
+        ];
+        Stage {
+            rate: SVector::from([s[2], s[3], a, am]),
+            rate_sensitivity: jacobian,
+            derivatives: SVector::from([self.link_jerk(&ql, s[2], s[3]), self.link_snap(&ql, s[2], a, am)]),
+            derivative_sensitivity: SMatrix::<f64, 2, 4>::from_rows(&[
+                SMatrix::<f64, 1, 4>::from(jerk) * m,
+                SMatrix::<f64, 1, 4>::from(snap) * m,
+            ]),
+        }
     }
 
     /// Motor acceleration `[E (2.5) x7', x8']`.
@@ -374,6 +463,45 @@ impl FiveBar {
         ]
     }
 
+    /// One RK4 step of the 8 physical states and its exact Jacobian, analytically: the RK4
+    /// recursion differentiated stage by stage (the variational RK4),
+    ///
+    /// ```text
+    /// S₁ = I,  S₂ = I + (h/2) D₁,  S₃ = I + (h/2) D₂,  S₄ = I + h D₃,   Dᵢ = J(xᵢ) Sᵢ,
+    /// A  = I + (h/6)(D₁ + 2 D₂ + 2 D₃ + D₄)
+    /// ```
+    ///
+    /// with `J = ∂f/∂x` of (2.5) at each stage point `xᵢ`. Each joint's four states
+    /// `(q_l, q_m, q̇_l, q̇_m)` are coupled only to each other, so the recursion runs per joint on
+    /// 4 × 4 blocks. The step is that of [`crate::integrate::discrete_step`] operation for
+    /// operation; the Jacobian equals the automatic one to rounding. Also returns, per joint, the
+    /// RK4 integrals of the link jerk and snap over the same stages and their gradients, the
+    /// paper model's x9..x12.
+    pub fn physical_transition(&self, x: &SVector<f64, 8>, u: &SVector<f64, 2>, dt: f64) -> PhysicalTransition {
+        let mut step = PhysicalTransition {
+            state: *x,
+            jacobian: SMatrix::zeros(),
+            integrals: SVector::zeros(),
+            integral_gradients: SMatrix::zeros(),
+        };
+        for (i, joint) in self.joints.iter().enumerate() {
+            let rows = [i, 2 + i, 4 + i, 6 + i];
+            let block = joint.transition(&SVector::from(rows.map(|r| x[r])), u[i], dt);
+            for (a, &r) in rows.iter().enumerate() {
+                step.state[r] = block.state[a];
+                for (b, &c) in rows.iter().enumerate() {
+                    step.jacobian[(r, c)] = block.jacobian[(a, b)];
+                }
+                for (g, integral_row) in [i, 2 + i].into_iter().enumerate() {
+                    step.integral_gradients[(integral_row, r)] = block.integral_gradients[(g, a)];
+                }
+            }
+            step.integrals[i] = block.integrals[0];
+            step.integrals[2 + i] = block.integrals[1];
+        }
+        step
+    }
+
     /// Total energy (kinetic + spring + gravity) of the physical state.
     pub fn energy(&self, x: &[f64; 8]) -> f64 {
         let [ql1, ql2, qm1, qm2, dql1, dql2, dqm1, dqm2] = *x;
@@ -483,14 +611,23 @@ impl Model<12, 2, 4> for FiveBarPaper {
         measure_links(x)
     }
 
-    /// Differentiates over the 8 driving states; the columns of x9..x12 are unit columns.
+    /// Analytic: the physical block and the rows of x9..x12 (the RK4 integrals of the jerk and
+    /// snap over the same stages) by [`FiveBar::physical_transition`]; the columns of x9..x12
+    /// are unit columns (they feed nothing back).
     fn transition_jacobian(
         &self,
         x: &SVector<f64, 12>,
         u: &SVector<f64, 2>,
         dt: f64,
     ) -> (SVector<f64, 12>, SMatrix<f64, 12, 12>) {
-        discrete_jacobian::<Self, { <Self as Model<12, 2, 4>>::DRIVING_STATES }, 12, 2, 4>(self, x, u, dt)
+        let step = self.0.physical_transition(&x.fixed_rows::<8>(0).into_owned(), u, dt);
+        let mut state = *x;
+        state.fixed_rows_mut::<8>(0).copy_from(&step.state);
+        state.fixed_rows_mut::<4>(8).copy_from(&(x.fixed_rows::<4>(8) + step.integrals));
+        let mut jacobian = SMatrix::<f64, 12, 12>::identity();
+        jacobian.fixed_view_mut::<8, 8>(0, 0).copy_from(&step.jacobian);
+        jacobian.fixed_view_mut::<4, 8>(8, 0).copy_from(&step.integral_gradients);
+        (state, jacobian)
     }
 }
 
@@ -532,6 +669,17 @@ impl Model<8, 2, 4> for FiveBarConsistent {
     fn measure<T: Real>(&self, x: &SVector<T, 8>) -> SVector<T, 4> {
         measure_links(x)
     }
+
+    /// Analytic, [`FiveBar::physical_transition`].
+    fn transition_jacobian(
+        &self,
+        x: &SVector<f64, 8>,
+        u: &SVector<f64, 2>,
+        dt: f64,
+    ) -> (SVector<f64, 8>, SMatrix<f64, 8, 8>) {
+        let step = self.0.physical_transition(x, u, dt);
+        (step.state, step.jacobian)
+    }
 }
 
 impl Outputs<8, 2, 12> for FiveBarConsistent {
@@ -572,6 +720,17 @@ impl Model<8, 2, 6> for FiveBarEncoders {
 
     fn measure<T: Real>(&self, x: &SVector<T, 8>) -> SVector<T, 6> {
         SVector::from([x[0], x[1], x[2], x[3], x[4], x[5]])
+    }
+
+    /// Analytic, [`FiveBar::physical_transition`].
+    fn transition_jacobian(
+        &self,
+        x: &SVector<f64, 8>,
+        u: &SVector<f64, 2>,
+        dt: f64,
+    ) -> (SVector<f64, 8>, SMatrix<f64, 8, 8>) {
+        let step = self.0.physical_transition(x, u, dt);
+        (step.state, step.jacobian)
     }
 }
 
