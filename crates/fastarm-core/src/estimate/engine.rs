@@ -115,7 +115,8 @@ where
     /// The same engine detecting stuck sensors ([`crate::estimate::stuck`]; `None`: never).
     #[must_use]
     pub fn with_stuck_detection(self, detection: Option<StuckDetection>) -> Self {
-        let monitor = detection.map(StuckMonitor::new);
+        let noise = self.filter.settings().measurement_noise;
+        let monitor = detection.map(|d| StuckMonitor::new(d, &noise));
         Self { stuck: monitor, initial_stuck: monitor, ..self }
     }
 
@@ -154,8 +155,7 @@ where
         }
         let screened = monitor.as_mut().zip(before).map(|(m, before)| {
             let motion = self.model.measure(filter.state()) - before;
-            let noise = filter.settings().measurement_noise.diagonal().map(f64::sqrt);
-            m.screen(time, measurement, &motion, &noise)
+            m.screen(time, measurement, &motion)
         });
         let report = filter.update(&self.model, screened.as_ref().unwrap_or(measurement))?;
         if let Some(history) = self.history.as_mut() {

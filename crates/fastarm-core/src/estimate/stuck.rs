@@ -17,7 +17,7 @@
 //! velocity sensor, the other encoder of an elastic joint, the torque through the model): with
 //! no redundant signal the stuck value drags the velocity estimate to zero with it.
 
-use nalgebra::SVector;
+use nalgebra::{SMatrix, SVector};
 
 use crate::error::{Error, EstimationError};
 
@@ -53,6 +53,8 @@ impl StuckDetection {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StuckMonitor<const NZ: usize> {
     settings: StuckDetection,
+    /// Per channel, the motion beyond which a repeating reading is stuck: `k √R_ii`.
+    limit: [f64; NZ],
     /// The last reading of each channel (NaN before any).
     value: [f64; NZ],
     /// When each channel's reading took its present value.
@@ -66,10 +68,11 @@ pub struct StuckMonitor<const NZ: usize> {
 }
 
 impl<const NZ: usize> StuckMonitor<NZ> {
-    /// A monitor before any row.
-    pub fn new(settings: StuckDetection) -> Self {
+    /// A monitor before any row, for sensors of noise covariance `measurement_noise` (R).
+    pub fn new(settings: StuckDetection, measurement_noise: &SMatrix<f64, NZ, NZ>) -> Self {
         Self {
             settings,
+            limit: std::array::from_fn(|i| settings.threshold * measurement_noise[(i, i)].sqrt()),
             value: [f64::NAN; NZ],
             since: [0.0; NZ],
             drift: [0.0; NZ],
@@ -80,14 +83,8 @@ impl<const NZ: usize> StuckMonitor<NZ> {
 
     /// The measurement of the row at `time` with every stuck channel made missing (NaN),
     /// updating the channels' state: `motion` is how far the time update into this row moved
-    /// each predicted reading, `noise` each channel's `√R_ii`.
-    pub fn screen(
-        &mut self,
-        time: f64,
-        measurement: &SVector<f64, NZ>,
-        motion: &SVector<f64, NZ>,
-        noise: &SVector<f64, NZ>,
-    ) -> SVector<f64, NZ> {
+    /// each predicted reading.
+    pub fn screen(&mut self, time: f64, measurement: &SVector<f64, NZ>, motion: &SVector<f64, NZ>) -> SVector<f64, NZ> {
         let mut screened = *measurement;
         for i in 0..NZ {
             let reading = measurement[i];
@@ -100,7 +97,7 @@ impl<const NZ: usize> StuckMonitor<NZ> {
             }
             self.drift[i] += motion[i];
             let long = time - self.since[i] >= self.settings.after;
-            if !self.stuck[i] && long && self.drift[i].abs() > self.settings.threshold * noise[i] {
+            if !self.stuck[i] && long && self.drift[i].abs() > self.limit[i] {
                 self.stuck[i] = true;
                 self.episodes[i] += 1;
             }
