@@ -15,23 +15,12 @@ C_LIBS := -lm -lpthread -ldl
 
 setup: $(STAMP)
 
-# The Cargo profile of the Python extension: release for users (`make demo`, `make setup`),
-# test-release within `make test`, which reuses the core the Rust tests compile there instead of
-# a second, fat-LTO build. The profile is kept in a file, so that changing it rebuilds.
-EXTENSION_PROFILE ?= release
-EXTENSION_PROFILE_FILE := $(VENV)/.extension-profile
-.PHONY: FORCE
-$(EXTENSION_PROFILE_FILE): FORCE
-	@mkdir -p $(VENV)
-	@echo '$(EXTENSION_PROFILE)' | cmp -s - $@ || echo '$(EXTENSION_PROFILE)' > $@
-
-# The virtual environment, the Rust extension, every Python dependency and the lint tools (the
-# lint extra: ruff, mypy and the stubs mypy needs).
-$(STAMP): $(RUST_SOURCES) $(EXTENSION_PROFILE_FILE)
+# The virtual environment, the Rust extension (release build), every Python dependency and
+# the lint tools (the lint extra: ruff, mypy and the stubs mypy needs).
+$(STAMP): $(RUST_SOURCES)
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --disable-pip-version-check 'maturin>=1.9,<2'
-	MATURIN_PEP517_ARGS='--profile $(EXTENSION_PROFILE)' \
-	    $(BIN)/pip install --quiet --disable-pip-version-check --no-build-isolation -e '.[test,lint]'
+	$(BIN)/pip install --quiet --disable-pip-version-check --no-build-isolation -e '.[test,lint]'
 	touch $@
 
 demo: setup
@@ -40,12 +29,11 @@ demo: setup
 
 test: setup lint test-rust test-c fuzz-smoke test-python
 
-# `make test` builds the C libraries and the Python extension in the test profile (same
-# optimisation, no LTO): the numerical tests already compiled the core there, and fat LTO would
-# add minutes to every CI run. `make capi` and `make setup` alone build what users run (release).
+# `make test` builds the C libraries in the test profile (same optimisation, no LTO): the numerical
+# tests already compiled the core there, and fat LTO would add minutes to every CI run. `make capi`
+# alone builds what users embed (release).
 CAPI_PROFILE ?= release
 test: CAPI_PROFILE := test-release
-test: EXTENSION_PROFILE := test-release
 CAPI_DIR = target/$(CAPI_PROFILE)
 
 # Formatting, lints and types, Rust and Python; the first step of `make test`. The stub of the
