@@ -90,3 +90,22 @@ def test_a_csv_time_that_goes_back_at_a_batch_boundary_names_its_line(tmp_path):
                 read_log(source)
             else:
                 list(iter_measurements(source, batch_rows))
+
+
+@pytest.mark.parametrize(("filter", "batch_rows"), [("ekf", 1), ("ukf", 97), ("sr-ukf-additive", 250), ("ekf", 10**6)])
+def test_the_smoother_in_segments_gives_the_whole_logs_smoothed_estimates_bit_for_bit(
+    tmp_path, log, filter, batch_rows
+):
+    sim, z, path = log
+    output = tmp_path / "smoothed.csv"
+    summary = estimate_file(path, output, filter=filter, batch_rows=batch_rows, smooth=True)
+    whole = fastarm.estimate("fivebar", filter, "consistent", t=sim.t, z=z, u=sim.inputs, smooth=True)
+    forward = fastarm.estimate("fivebar", filter, "consistent", t=sim.t, z=z, u=sim.inputs)
+    written = read_table(output)
+    for i, name in enumerate(fivebar.QUANTITIES):
+        np.testing.assert_array_equal(written[name], whole.estimates[:, i])
+        np.testing.assert_array_equal(written[f"{name}_std"], whole.std[:, i])
+    np.testing.assert_array_equal(written["nis"], whole.nis)
+    assert not np.array_equal(written["ddq_l1"], forward.estimate("ddq_l1")), "the estimates are smoothed"
+    assert summary["rows"] == sim.t.size and summary["diagnostics"] == whole.diagnostics
+    assert [p.name for p in tmp_path.iterdir()] == ["smoothed.csv"], "the forward pass's files are removed"

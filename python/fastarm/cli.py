@@ -234,7 +234,8 @@ def _add_estimate(commands) -> None:
         "--smooth",
         action="store_true",
         help="after the forward pass, run the Rauch-Tung-Striebel smoother back over the log: every estimate then "
-        "uses the whole log, past and future rows (same columns; nis stays the forward pass's)",
+        "uses the whole log, past and future rows (same columns; nis stays the forward pass's). The forward pass "
+        "is kept in temporary files next to the output (1.2 to 2.6 kB per row), the memory stays a few batches",
     )
     parser.set_defaults(run=_estimate)
 
@@ -352,8 +353,6 @@ def _estimate(args) -> int:
     from .io.logs import output_format
 
     output_format(args.output)
-    if args.smooth:
-        return _estimate_smoothed(args)
     from .streaming import estimate_file
 
     formulation = args.formulation or _default_formulation(args)
@@ -364,6 +363,7 @@ def _estimate(args) -> int:
         args.model,
         args.filter,
         formulation,
+        smooth=args.smooth,
         topic=args.topic,
         joints=args.joints,
         motor_joints=args.motor_joints,
@@ -371,26 +371,6 @@ def _estimate(args) -> int:
     )
     _print_estimate(args, summary["rows"], formulation, summary["diagnostics"], summary["reordered"])
     _print_stuck(summary["stuck_episodes"])
-    return 0
-
-
-def _estimate_smoothed(args) -> int:
-    """The smoother needs the whole forward pass: the log is read and estimated whole."""
-    import numpy as np
-
-    from .estimation import estimate
-    from .io.logs import write_log
-    from .streaming import OUTPUT_COLUMNS
-
-    log, formulation, z, channels = _measurements(args)
-    settings = _filter_settings(args, formulation)
-    result = estimate(args.model, args.filter, formulation, t=log.t, z=z, u=log.u, smooth=True, **settings)
-    columns = [result.t]
-    for i in range(len(fivebar.QUANTITIES)):
-        columns += [result.estimates[:, i], result.std[:, i]]
-    write_log(args.output, OUTPUT_COLUMNS, np.column_stack([*columns, result.nis]))
-    _print_estimate(args, len(result.t), formulation, result.diagnostics, log.reordered)
-    _print_stuck(result.stuck_episodes(channels))
     return 0
 
 

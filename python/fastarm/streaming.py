@@ -5,14 +5,17 @@ after batch, so the estimates are those of :func:`fastarm.estimate` on the whole
 bit; each batch's estimates are written before the next batch is read. Parquet and CSV logs are
 read batch by batch (:func:`fastarm.io.parquet.iter_parquet`,
 :func:`fastarm.io.measurements.iter_measurements`); a bag is read whole (its messages must be
-put in time order) and then run in batches (its output still streams). The output is written to a temporary file and
-renamed when complete. See docs/estimation.md, "Long logs".
+put in time order) and then run in batches (its output still streams). With ``smooth``, the
+forward pass goes to temporary files and the smoother runs back over them segment by segment
+(:class:`_Smoother`). The output is written to a temporary file and renamed when complete. See
+docs/estimation.md, "Long logs".
 """
 
 from __future__ import annotations
 
 import os
-from collections.abc import Iterator
+import tempfile
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -41,6 +44,7 @@ def estimate_file(
     formulation: str | None = None,
     *,
     batch_rows: int = BATCH_ROWS,
+    smooth: bool = False,
     topic: str | None = None,
     joints=None,
     motor_joints=None,
@@ -68,6 +72,10 @@ def estimate_file(
     formulation: default ``encoders`` when the log has the motor encoder columns, else
         ``consistent``.
     batch_rows: rows per batch; the memory is that of one batch, whatever the log's length.
+    smooth: the Rauch-Tung-Striebel smoother back over the whole log, as
+        ``fastarm.estimate(..., smooth=True)`` (the same numbers): the forward pass is kept in
+        temporary files next to ``output`` (see :class:`_Smoother` for their size per row), the
+        memory still that of a few batches.
     the others: as for :func:`fastarm.estimate`.
 
     Returns ``rows``, ``formulation``, the final ``diagnostics``, ``stuck_episodes`` (channel,
@@ -101,34 +109,149 @@ def estimate_file(
         params,
     )
     episodes = _Episodes(channels)
-    rows, diagnostics = 0, {}
+    forward = _Forward(engine, formulation, episodes, record=smooth)
+    passes = forward.run(_chain(first, batches))
+    if smooth:
+        # Beside the output: a log's forward pass is several times its size, and /tmp may be small.
+        with tempfile.TemporaryDirectory(prefix=".fastarm-smooth-", dir=Path(output).resolve().parent) as scratch:
+            smoother = _Smoother(engine, Path(scratch), batch_rows)
+            smoother.store(passes)
+            smoother.backward()
+            _write(output, kind, smoother.tables())
+        output_repairs = smoother.output_repairs
+    else:
+        _write(output, kind, (table for table, _ in passes))
+        output_repairs = forward.output_repairs
+    return {
+        "rows": forward.rows,
+        "formulation": formulation,
+        "diagnostics": _with_output_repairs(forward.diagnostics, output_repairs),
+        "stuck_episodes": episodes.finish(),
+        "reordered": reordered,
+    }
+
+
+def _write(output: str | os.PathLike[str], kind: str, tables: Iterable[np.ndarray]) -> None:
+    """Writes the tables, in order, as one CSV or Parquet file (atomically)."""
     with atomic_output(output, "wb" if kind == "parquet" else "w") as stream:
         writer = ParquetTableWriter(stream, OUTPUT_COLUMNS) if kind == "parquet" else None
         if writer is None:
             stream.write(",".join(OUTPUT_COLUMNS) + "\n")
-        for batch in _chain(first, batches):
-            t, z, u = check_rows(formulation, batch.t, _measurements(formulation, batch), batch.u)
-            out = engine.run(t, z, u)
-            columns = [t]
-            for i in range(len(fivebar.QUANTITIES)):
-                columns += [out["outputs"][:, i], out["outputs_std"][:, i]]
-            table = np.column_stack([*columns, out["nis"]])
+        for table in tables:
             if writer is None:
                 write_rows(stream, table)
             else:
                 writer.write(table)
-            episodes.add(t, out["stuck"])
-            rows += t.size
-            diagnostics = out["diagnostics"]
         if writer is not None:
             writer.close()
-    return {
-        "rows": rows,
-        "formulation": formulation,
-        "diagnostics": diagnostics,
-        "stuck_episodes": episodes.finish(),
-        "reordered": reordered,
-    }
+
+
+def _output_table(t: np.ndarray, outputs: np.ndarray, std: np.ndarray, nis: np.ndarray) -> np.ndarray:
+    """The rows of :data:`OUTPUT_COLUMNS`: t, each output and its standard deviation, NIS."""
+    table = np.empty((t.size, len(OUTPUT_COLUMNS)))
+    table[:, 0], table[:, -1] = t, nis
+    table[:, 1:-1:2], table[:, 2:-1:2] = outputs, std
+    return table
+
+
+Repairs = tuple[int, float]
+"""A count of covariance repairs and the largest correction among them."""
+
+
+def _with_output_repairs(diagnostics: dict[str, Any], outputs: Repairs) -> dict[str, Any]:
+    """The filter's counters of the last batch with the output moments' repairs of the whole
+    log (each batch's run counts only its own)."""
+    total = dict(diagnostics)
+    count, largest = outputs
+    total["repairs"] += count - diagnostics["output_covariance_repairs"]
+    total["output_covariance_repairs"], total["output_covariance_largest_correction"] = count, largest
+    total["largest_correction"] = max(
+        largest,
+        diagnostics["state_covariance_largest_correction"],
+        diagnostics["innovation_covariance_largest_correction"],
+    )
+    return total
+
+
+def _added(repairs: Repairs, count: int, largest: float) -> Repairs:
+    return repairs[0] + count, max(repairs[1], largest)
+
+
+class _Forward:
+    """The forward pass, batch by batch: each batch's output table as it is filtered with (when
+    recording, for the smoother) its packed forward rows; the stuck episodes and counters."""
+
+    def __init__(self, engine, formulation: str, episodes: _Episodes, *, record: bool):
+        self.engine, self.formulation, self.episodes, self.record = engine, formulation, episodes, record
+        self.rows = 0
+        self.diagnostics: dict[str, Any] = {}
+        self.output_repairs: Repairs = (0, 0.0)
+        engine.record(record)
+
+    def run(self, batches: Iterator[Measurements]) -> Iterator[tuple[np.ndarray, np.ndarray | None]]:
+        for batch in batches:
+            t, z, u = check_rows(self.formulation, batch.t, _measurements(self.formulation, batch), batch.u)
+            out = self.engine.run(t, z, u)
+            self.episodes.add(t, out["stuck"])
+            self.rows += t.size
+            d = self.diagnostics = out["diagnostics"]
+            count, largest = d["output_covariance_repairs"], d["output_covariance_largest_correction"]
+            self.output_repairs = _added(self.output_repairs, count, largest)
+            packed = self.engine.drain_recorded() if self.record else None
+            yield _output_table(t, out["outputs"], out["outputs_std"], out["nis"]), packed
+
+
+class _Smoother:
+    """The Rauch-Tung-Striebel smoother over a forward pass kept in two temporary files: the
+    packed forward rows (``forward.f64``: 8 (1 + n² + 3n + n² + p) bytes per row, 2.6 kB for the
+    paper's 12 states and 1.2 kB for 8) and the output table (``table.f64``: 8 bytes per column,
+    264 bytes per row). The backward pass runs segment by segment of ``batch_rows`` rows from the
+    log's end, overwriting the table's estimates, which are then read forward; memory is a few
+    segments, whatever the log's length, and the numbers are those of the smoother in one piece."""
+
+    def __init__(self, engine, scratch: Path, batch_rows: int):
+        self.engine, self.batch_rows = engine, batch_rows
+        self.forward_path, self.table_path = scratch / "forward.f64", scratch / "table.f64"
+        self.rows, self.width = 0, 0
+        self.columns = len(OUTPUT_COLUMNS)
+        self.output_repairs: Repairs = (0, 0.0)
+
+    def store(self, passes: Iterator[tuple[np.ndarray, np.ndarray | None]]) -> None:
+        """Writes the forward pass to the two files."""
+        with open(self.forward_path, "wb") as forward, open(self.table_path, "wb") as table_file:
+            for table, packed in passes:
+                assert packed is not None and packed.shape[0] == table.shape[0]
+                packed.tofile(forward)
+                table.tofile(table_file)
+                self.rows += table.shape[0]
+                self.width = packed.shape[1]
+
+    def backward(self) -> None:
+        """Smooths the segments from the last to the first, each with the row after it."""
+        after: tuple[np.ndarray, np.ndarray] | None = None
+        with open(self.forward_path, "rb") as forward, open(self.table_path, "r+b") as table_file:
+            for start in reversed(range(0, self.rows, self.batch_rows)):
+                count = min(self.batch_rows, self.rows - start)
+                packed = _read(forward, start, count, self.width)
+                segment = self.engine.smooth_segment(packed, start, *(after or ()))
+                table = _read(table_file, start, count, self.columns)
+                table[:, 1:-1:2], table[:, 2:-1:2] = segment["outputs"], segment["outputs_std"]
+                table_file.seek(start * self.columns * 8)
+                table.tofile(table_file)
+                after = packed[0], segment["first"]
+                repairs = segment["output_covariance_repairs"], segment["output_covariance_largest_correction"]
+                self.output_repairs = _added(self.output_repairs, *repairs)
+
+    def tables(self) -> Iterator[np.ndarray]:
+        """The smoothed output table, batch by batch from the first row."""
+        with open(self.table_path, "rb") as table_file:
+            for start in range(0, self.rows, self.batch_rows):
+                yield _read(table_file, start, min(self.batch_rows, self.rows - start), self.columns)
+
+
+def _read(file, start: int, rows: int, width: int) -> np.ndarray:
+    file.seek(start * width * 8)
+    return np.fromfile(file, dtype=np.float64, count=rows * width).reshape(rows, width)
 
 
 def _batches(source: Path, batch_rows: int, topic, joints, motor_joints) -> tuple[Iterator[Measurements], int]:

@@ -4,6 +4,7 @@
 
 use fastarm_core::error::{DataError, EstimationError};
 use fastarm_core::estimate::ekf::Iteration;
+use fastarm_core::estimate::engine::SmoothedBuffers;
 use fastarm_core::estimate::run::{Log, run, run_smoothed};
 use fastarm_core::estimate::{
     AdditiveSquareRootUnscentedKalmanFilter, AdditiveUnscentedKalmanFilter, Estimator, ExtendedKalmanFilter, Filter,
@@ -503,6 +504,16 @@ fn every_filter_smooths_to_the_closed_form_and_the_batch_solution() {
         }
         assert_eq!(run.rows_used, vec![2, 2, 1, 0, 2, 2, 2], "the forward pass's bookkeeping stays");
         assert!(estimator.smoothed().is_err(), "the recording ends with the run");
+        let whole = [run.states, run.state_standard_deviations, run.output_means, run.output_standard_deviations];
+        for segment in [1, 3, 7] {
+            let log = Log { times, measurements: &z, inputs: &u };
+            for (part, (got, want)) in
+                smoothed_in_segments(&mut estimator, &log, segment).iter().zip(&whole).enumerate()
+            {
+                let first = got.iter().zip(want).position(|(a, b)| a.to_bits() != b.to_bits());
+                assert_eq!(first, None, "{}: segments of {segment} rows, part {part}", std::any::type_name::<F>());
+            }
+        }
     }
     let (t, m, i, e, f) = (&times, &measurements, &inputs, &expected, &filtered);
     check(ExtendedKalmanFilter::new(settings()).unwrap(), t, m, i, e, f);
@@ -512,6 +523,35 @@ fn every_filter_smooths_to_the_closed_form_and_the_batch_solution() {
         check(AdditiveSquareRootUnscentedKalmanFilter::<4, 2, 9>::new(settings(), scaling).unwrap(), t, m, i, e, f);
         check(SquareRootUnscentedKalmanFilter::<4, 2, 10, 21>::new(settings(), scaling).unwrap(), t, m, i, e, f);
     }
+}
+
+/// The smoother over `log` segment by segment from its end, through the packed forward rows, as
+/// a log too long for memory is smoothed: states, their standard deviations, outputs, theirs.
+fn smoothed_in_segments(estimator: &mut dyn OnlineEstimator, log: &Log<'_>, segment: usize) -> [Vec<f64>; 4] {
+    estimator.reset();
+    estimator.record(true);
+    run(estimator, log).unwrap();
+    let (packed, width, rows) = (estimator.drain_recorded(), estimator.forward_row_length(), log.times.len());
+    let (n, q) = (estimator.dimensions().states, estimator.dimensions().outputs);
+    let [mut states, mut state_std] = [vec![0.0; rows * n], vec![0.0; rows * n]];
+    let [mut outputs, mut output_std] = [vec![0.0; rows * q], vec![0.0; rows * q]];
+    let mut next: Option<(Vec<f64>, Vec<f64>)> = None;
+    for start in (0..rows).step_by(segment).rev() {
+        let end = (start + segment).min(rows);
+        let mut first = vec![0.0; n + n * (n + 1) / 2];
+        let out = SmoothedBuffers {
+            states: &mut states[start * n..end * n],
+            state_std: &mut state_std[start * n..end * n],
+            outputs: &mut outputs[start * q..end * q],
+            output_std: &mut output_std[start * q..end * q],
+            first: &mut first,
+        };
+        let after = next.as_ref().map(|(row, estimate)| (row.as_slice(), estimate.as_slice()));
+        estimator.smooth_segment(&packed[start * width..end * width], after, start, out).unwrap();
+        next = Some((packed[start * width..(start + 1) * width].to_vec(), first));
+    }
+    estimator.record(false);
+    [states, state_std, outputs, output_std]
 }
 
 fn flat<const N: usize>(rows: &[SVector<f64, N>]) -> Vec<f64> {

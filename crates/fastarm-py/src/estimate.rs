@@ -1,6 +1,9 @@
 //! Estimation: the core's registry (names of filters, formulations, repair policies and
 //! initialisations), one estimator built by it and run over a log, packed as numpy arrays.
 
+use fastarm_core::Error;
+use fastarm_core::error::DataError;
+use fastarm_core::estimate::engine::SmoothedBuffers;
 use fastarm_core::estimate::registry::FORMULATIONS;
 use fastarm_core::estimate::run::{EstimationRun, Log, run, run_smoothed};
 use fastarm_core::estimate::stuck::StuckDetection;
@@ -10,7 +13,7 @@ use fastarm_core::estimate::{
     UnscentedScaling,
 };
 use fastarm_core::models::fivebar::FiveBarParameters;
-use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -128,6 +131,76 @@ impl PyOnlineEstimator {
         pack(py, &result, dims.states, dims.outputs, dims.measurements)
     }
 
+    /// Starts (`True`, emptying any earlier recording) or stops keeping the forward pass's
+    /// rows for `drain_recorded` (a smoother over a log run in batches).
+    fn record(&mut self, on: bool) {
+        self.inner.record(on);
+    }
+
+    /// The rows recorded since `record(True)` or the last drain, packed `(rows, width)`; the
+    /// recording goes on, empty.
+    fn drain_recorded<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let width = self.inner.forward_row_length();
+        let packed = self.inner.drain_recorded();
+        let rows = packed.len() / width;
+        PyArray1::from_vec(py, packed).reshape([rows, width])
+    }
+
+    /// The smoother's backward pass over the drained rows `forward`, the first of them row
+    /// `first_row` of the log; `next_forward` and `next_smoothed` (both or neither) are the
+    /// drained row after them and the `first` this method returned for it. Returns the
+    /// smoothed `state`, `state_std`, `outputs`, `outputs_std`, `first` (this segment's first
+    /// row, for the segment before), `output_covariance_repairs` and
+    /// `output_covariance_largest_correction` (the repairs the smoothed output moments needed).
+    #[pyo3(signature = (forward, first_row, next_forward=None, next_smoothed=None))]
+    fn smooth_segment<'py>(
+        &self,
+        py: Python<'py>,
+        forward: PyReadonlyArray2<'py, f64>,
+        first_row: usize,
+        next_forward: Option<PyReadonlyArray1<'py, f64>>,
+        next_smoothed: Option<PyReadonlyArray1<'py, f64>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let (dims, width) = (self.inner.dimensions(), self.inner.forward_row_length());
+        if forward.as_array().ncols() != width {
+            return Err(Error::from(DataError::Input(format!("forward rows must have {width} columns, as drained"))))
+                .py(py);
+        }
+        let next = match (next_forward, next_smoothed) {
+            (Some(row), Some(estimate)) => Some((row.as_array().to_vec(), estimate.as_array().to_vec())),
+            (None, None) => None,
+            _ => {
+                return Err(Error::from(DataError::Input("give next_forward and next_smoothed together".into())))
+                    .py(py);
+            }
+        };
+        let forward = flat(&forward);
+        let rows = forward.len() / width;
+        let (n, q) = (dims.states, dims.outputs);
+        let (mut states, mut state_std) = (vec![0.0; rows * n], vec![0.0; rows * n]);
+        let (mut outputs, mut output_std) = (vec![0.0; rows * q], vec![0.0; rows * q]);
+        let mut first = vec![0.0; n + n * (n + 1) / 2];
+        let out = SmoothedBuffers {
+            states: &mut states,
+            state_std: &mut state_std,
+            outputs: &mut outputs,
+            output_std: &mut output_std,
+            first: &mut first,
+        };
+        let next = next.as_ref().map(|(row, estimate)| (row.as_slice(), estimate.as_slice()));
+        let estimator = &*self.inner;
+        let repairs = py.detach(|| estimator.smooth_segment(&forward, next, first_row, out)).py(py)?;
+        let table = |values: Vec<f64>, columns: usize| PyArray1::from_vec(py, values).reshape([rows, columns]);
+        let result = PyDict::new(py);
+        result.set_item("state", table(states, n)?)?;
+        result.set_item("state_std", table(state_std, n)?)?;
+        result.set_item("outputs", table(outputs, q)?)?;
+        result.set_item("outputs_std", table(output_std, q)?)?;
+        result.set_item("first", PyArray1::from_vec(py, first))?;
+        result.set_item("output_covariance_repairs", repairs.count)?;
+        result.set_item("output_covariance_largest_correction", repairs.largest_correction)?;
+        Ok(result)
+    }
     /// The settings the filter runs with: x0, P0, Q, R and Q_period.
     fn settings<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let (settings, dims) = (self.inner.settings(), self.inner.dimensions());
@@ -302,6 +375,13 @@ fn pack<'py>(
     diagnostics.set_item("state_covariance_repairs", d.state_covariance.count)?;
     diagnostics.set_item("innovation_covariance_repairs", d.innovation_covariance.count)?;
     diagnostics.set_item("output_covariance_repairs", d.output_covariance.count)?;
+    for (name, record) in [
+        ("state_covariance", d.state_covariance),
+        ("innovation_covariance", d.innovation_covariance),
+        ("output_covariance", d.output_covariance),
+    ] {
+        diagnostics.set_item(format!("{name}_largest_correction"), record.largest_correction)?;
+    }
     result.set_item("diagnostics", diagnostics)?;
     Ok(result)
 }

@@ -11,7 +11,9 @@ use crate::estimate::measurement::{Correction, GateMemory, MeasurementMask, Upda
 use crate::estimate::repair::Repair;
 use crate::estimate::settings::{FilterSettings, ValidatedSettings};
 use crate::estimate::sigma_points::Moments;
-use crate::estimate::symmetric::{require_finite_and_symmetric, require_finite_vector, symmetrise};
+use crate::estimate::symmetric::{
+    propagate_covariance, require_finite_and_symmetric, require_finite_vector, symmetrise,
+};
 use crate::estimate::{
     Diagnostics, Estimate, Filter, check_finite_result, check_finite_vector_result, check_prediction_arguments,
 };
@@ -76,6 +78,7 @@ impl<const NX: usize, const NZ: usize> ExtendedKalmanFilter<NX, NZ> {
     /// ```text
     /// C = P⁻ Hᵀ,  S = H C + R',  K = C S⁻¹,  x̂ = x̂⁻ + K ν
     /// P = (I − K H) P⁻ (I − K H)ᵀ + K R' Kᵀ = P⁻ − K Cᵀ − C Kᵀ + K S Kᵀ
+    ///   = P⁻ + K (S Kᵀ − Cᵀ) − C Kᵀ
     /// ```
     ///
     /// The Joseph form multiplied out holds for any K, so a gain from a repaired S still gets
@@ -93,9 +96,9 @@ impl<const NX: usize, const NZ: usize> ExtendedKalmanFilter<NX, NZ> {
         diagnostics.innovation_covariance.record(gain.repair);
         let k = gain.gain;
         let state = self.state + k * innovation;
-        let k_cross = k * cross.transpose();
-        let covariance =
-            symmetrise(&(self.covariance - k_cross - k_cross.transpose() + k * innovation_covariance * k.transpose()));
+        // P⁻ − K Cᵀ − C Kᵀ + K S Kᵀ = P⁻ + K (S Kᵀ − Cᵀ) − C Kᵀ: one product with K fewer.
+        let residual = innovation_covariance * k.transpose() - cross.transpose();
+        let covariance = symmetrise(&(self.covariance + k * residual - cross * k.transpose()));
         Ok((state, covariance, gain))
     }
 
@@ -164,7 +167,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> Filter<NX, NU, NZ> for E
         let (state, transition) = model.transition_jacobian(&self.state, input, time_step);
         // [E (3.3)]
         let noise = self.settings.settings.process_noise * self.settings.process_noise_scale(time_step);
-        let covariance = symmetrise(&(transition * self.covariance * transition.transpose() + noise));
+        let covariance = propagate_covariance(&transition, &self.covariance, M::DRIVING_STATES) + noise;
         check_finite_result("EKF prediction", &state, &covariance)?;
         if self.keep_cross {
             // Cov(x_{k−1}, A x_{k−1} + w) = P Aᵀ, for the smoother.

@@ -14,7 +14,7 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::error::{Error, EstimationError};
-use crate::estimate::smoother::{ForwardRow, Gaussian, smooth};
+use crate::estimate::smoother::{ForwardRow, Gaussian, smooth, smooth_segment};
 use crate::estimate::stuck::{StuckDetection, StuckMonitor};
 use crate::estimate::{Diagnostics, Filter, Moments, Repair, RepairRecord, UpdateReport};
 use crate::model::{Model, Outputs, Quantity};
@@ -234,10 +234,45 @@ where
     /// # Errors
     /// [`EstimationError::Input`] when nothing was recorded; the smoother's errors.
     pub fn smoothed(&self) -> Result<Vec<(Gaussian<NX>, SVector<f64, NU>)>, Error> {
-        let history = self.history.as_ref().ok_or_else(|| {
-            Error::from(EstimationError::Input("smoothing needs the rows recorded: call record(true) first".into()))
-        })?;
+        let history = self.recorded()?;
         Ok(smooth(&history.rows)?.into_iter().zip(history.inputs.iter().copied()).collect())
+    }
+
+    fn recorded(&self) -> Result<&History<NX, NU>, Error> {
+        self.history.as_ref().ok_or_else(|| {
+            EstimationError::Input("smoothing needs the rows recorded: call record(true) first".into()).into()
+        })
+    }
+
+    /// Writes the smoothed estimates `smoothed` (rows from `first_row` on, each with its input
+    /// from `inputs`), their standard deviations and the output moments at them into `out`.
+    fn write_smoothed(
+        &self,
+        smoothed: &[Gaussian<NX>],
+        inputs: &[SVector<f64, NU>],
+        first_row: usize,
+        out: SmoothedBuffers<'_>,
+    ) -> Result<RepairRecord, Error> {
+        let rows = smoothed.len();
+        out.check(rows, NX, NY)?;
+        if let (Some(first), false) = (smoothed.first(), out.first.is_empty()) {
+            first.pack(out.first);
+        }
+        let mut repairs = RepairRecord::default();
+        for (k, (estimate, input)) in smoothed.iter().zip(inputs).enumerate() {
+            let at_row = |error: Error| error.in_context(&format!("smoothed row {}", first_row + k));
+            // A fresh copy per row: a square-root filter keeps its factor across `set_estimate`
+            // when the covariance is its own, so the moments must not depend on the rows before.
+            let mut filter = self.filter.clone();
+            filter.set_estimate(&estimate.state, &estimate.covariance).map_err(at_row)?;
+            let moments = filter.output_moments(&self.model, input).map_err(at_row)?;
+            repairs.record(moments.repair);
+            out.states[k * NX..(k + 1) * NX].copy_from_slice(estimate.state.as_slice());
+            out.state_std[k * NX..(k + 1) * NX].copy_from_slice(standard_deviations(&estimate.covariance).as_slice());
+            out.outputs[k * NY..(k + 1) * NY].copy_from_slice(moments.mean.as_slice());
+            out.output_std[k * NY..(k + 1) * NY].copy_from_slice(standard_deviations(&moments.covariance).as_slice());
+        }
+        Ok(repairs)
     }
 
     fn last_row(&self) -> Result<&Row<NU, NZ>, Error> {
@@ -376,6 +411,44 @@ pub struct StepSummary {
     pub stuck: u32,
 }
 
+/// Where a smoothed segment goes: per row (row-major) the state estimate, its standard
+/// deviations, the output means and theirs; and the first row's smoothed estimate packed as
+/// [`Gaussian::pack`] (empty: not wanted).
+#[derive(Debug)]
+pub struct SmoothedBuffers<'a> {
+    /// `rows × n` state estimates.
+    pub states: &'a mut [f64],
+    /// `rows × n` their standard deviations.
+    pub state_std: &'a mut [f64],
+    /// `rows × q` output means.
+    pub outputs: &'a mut [f64],
+    /// `rows × q` their standard deviations.
+    pub output_std: &'a mut [f64],
+    /// The first row's smoothed estimate (`n + n (n + 1) / 2` values), or empty.
+    pub first: &'a mut [f64],
+}
+
+impl SmoothedBuffers<'_> {
+    fn check(&self, rows: usize, states: usize, outputs: usize) -> Result<(), Error> {
+        for (name, buffer, width) in [
+            ("state", &*self.states, states),
+            ("state std", &*self.state_std, states),
+            ("output", &*self.outputs, outputs),
+            ("output std", &*self.output_std, outputs),
+        ] {
+            if buffer.len() != rows * width {
+                return Err(EstimationError::Input(format!(
+                    "smoothed {name} buffer has {} values, expected {}",
+                    buffer.len(),
+                    rows * width
+                ))
+                .into());
+            }
+        }
+        Ok(())
+    }
+}
+
 /// The settings of a built estimator: x̂₀ and row-major P₀, Q, R.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ResolvedSettings {
@@ -464,6 +537,32 @@ pub trait OnlineEstimator: Send + Sync {
         state_std: &mut [f64],
         outputs: &mut [f64],
         output_std: &mut [f64],
+    ) -> Result<RepairRecord, Error>;
+
+    /// Values per row of [`OnlineEstimator::drain_recorded`]: the packed forward row
+    /// ([`ForwardRow::pack`]), then the row's input.
+    fn forward_row_length(&self) -> usize;
+
+    /// The rows recorded so far (since [`OnlineEstimator::record`] or the last drain), packed
+    /// `rows × forward_row_length` row-major, leaving the recording on and empty: a long log's
+    /// forward pass goes to a file batch by batch, for [`OnlineEstimator::smooth_segment`].
+    fn drain_recorded(&mut self) -> Vec<f64>;
+
+    /// The backward pass over the packed forward rows `forward` (as drained), the first of
+    /// them row `first_row` of the log ([`crate::estimate::smoother::smooth_segment`]): `next`
+    /// is `None` when they end the log, else the packed forward row after them and its smoothed
+    /// estimate packed as [`Gaussian::pack`]. Writes into `out` as
+    /// [`OnlineEstimator::smoothed_to`] does, and the first row's smoothed estimate, packed,
+    /// for the segment before; returns the repairs the output moments needed.
+    ///
+    /// # Errors
+    /// As [`OnlineEstimator::smoothed_to`]; wrong slice lengths.
+    fn smooth_segment(
+        &self,
+        forward: &[f64],
+        next: Option<(&[f64], &[f64])>,
+        first_row: usize,
+        out: SmoothedBuffers<'_>,
     ) -> Result<RepairRecord, Error>;
 
     /// A copy, e.g. one per Monte Carlo run from a prototype.
@@ -566,36 +665,54 @@ where
         outputs: &mut [f64],
         output_std: &mut [f64],
     ) -> Result<RepairRecord, Error> {
-        let smoothed = self.smoothed()?;
-        let rows = smoothed.len();
-        for (name, buffer, width) in [
-            ("state", &*states, NX),
-            ("state std", &*state_std, NX),
-            ("output", &*outputs, NY),
-            ("output std", &*output_std, NY),
-        ] {
-            if buffer.len() != rows * width {
-                return Err(EstimationError::Input(format!(
-                    "smoothed {name} buffer has {} values, expected {}",
-                    buffer.len(),
-                    rows * width
-                ))
-                .into());
-            }
+        let history = self.recorded()?;
+        let smoothed = smooth(&history.rows)?;
+        let out = SmoothedBuffers { states, state_std, outputs, output_std, first: &mut [] };
+        self.write_smoothed(&smoothed, &history.inputs, 0, out)
+    }
+
+    fn forward_row_length(&self) -> usize {
+        ForwardRow::<NX>::PACKED + NU
+    }
+
+    fn drain_recorded(&mut self) -> Vec<f64> {
+        let width = OnlineEstimator::forward_row_length(self);
+        let Some(history) = self.history.as_mut() else { return Vec::new() };
+        let mut packed = vec![0.0; history.rows.len() * width];
+        for ((row, input), out) in history.rows.iter().zip(&history.inputs).zip(packed.chunks_exact_mut(width)) {
+            row.pack(&mut out[..ForwardRow::<NX>::PACKED]);
+            out[ForwardRow::<NX>::PACKED..].copy_from_slice(input.as_slice());
         }
-        let mut repairs = RepairRecord::default();
-        let mut filter = self.filter.clone();
-        for (k, (estimate, input)) in smoothed.iter().enumerate() {
-            let at_row = |error: Error| error.in_context(&format!("smoothed row {k}"));
-            filter.set_estimate(&estimate.state, &estimate.covariance).map_err(at_row)?;
-            let moments = filter.output_moments(&self.model, input).map_err(at_row)?;
-            repairs.record(moments.repair);
-            states[k * NX..(k + 1) * NX].copy_from_slice(estimate.state.as_slice());
-            state_std[k * NX..(k + 1) * NX].copy_from_slice(standard_deviations(&estimate.covariance).as_slice());
-            outputs[k * NY..(k + 1) * NY].copy_from_slice(moments.mean.as_slice());
-            output_std[k * NY..(k + 1) * NY].copy_from_slice(standard_deviations(&moments.covariance).as_slice());
+        *history = History::default();
+        packed
+    }
+
+    fn smooth_segment(
+        &self,
+        forward: &[f64],
+        next: Option<(&[f64], &[f64])>,
+        first_row: usize,
+        out: SmoothedBuffers<'_>,
+    ) -> Result<RepairRecord, Error> {
+        let width = OnlineEstimator::forward_row_length(self);
+        let lengths_agree = forward.len() % width == 0
+            && next.is_none_or(|(row, estimate)| row.len() == width && estimate.len() == Gaussian::<NX>::PACKED)
+            && (out.first.is_empty() || out.first.len() == Gaussian::<NX>::PACKED);
+        if !lengths_agree {
+            return Err(EstimationError::Input(format!(
+                "smoother segment: forward rows of {width} values, a next row of {width} and a smoothed estimate of                  {} expected",
+                Gaussian::<NX>::PACKED
+            ))
+            .into());
         }
-        Ok(repairs)
+        let rows: Vec<ForwardRow<NX>> = forward.chunks_exact(width).map(ForwardRow::unpack).collect();
+        let inputs: Vec<SVector<f64, NU>> = forward
+            .chunks_exact(width)
+            .map(|row| SVector::from_column_slice(&row[ForwardRow::<NX>::PACKED..]))
+            .collect();
+        let next = next.map(|(row, estimate)| (ForwardRow::unpack(row), Gaussian::unpack(estimate)));
+        let smoothed = smooth_segment(&rows, next.as_ref().map(|(row, estimate)| (row, estimate)), first_row)?;
+        self.write_smoothed(&smoothed, &inputs, first_row, out)
     }
 
     fn clone_box(&self) -> Box<dyn OnlineEstimator> {

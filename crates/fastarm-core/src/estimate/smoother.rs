@@ -44,6 +44,69 @@ pub struct ForwardRow<const NX: usize> {
     pub prediction: Option<(Gaussian<NX>, SMatrix<f64, NX, NX>)>,
 }
 
+impl<const NX: usize> Gaussian<NX> {
+    /// Values of [`Gaussian::pack`]: the mean, then the covariance's upper triangle row by row.
+    pub const PACKED: usize = NX + NX * (NX + 1) / 2;
+
+    /// Writes the estimate into `out` (exactly [`Gaussian::PACKED`] values): the covariance is
+    /// symmetric (every filter symmetrises it), so its upper triangle holds it exactly.
+    pub fn pack(&self, out: &mut [f64]) {
+        out[..NX].copy_from_slice(self.state.as_slice());
+        let mut index = NX;
+        for i in 0..NX {
+            for j in i..NX {
+                out[index] = self.covariance[(i, j)];
+                index += 1;
+            }
+        }
+    }
+
+    /// The estimate [`Gaussian::pack`] wrote into `values` (exactly [`Gaussian::PACKED`]).
+    pub fn unpack(values: &[f64]) -> Self {
+        let mut covariance = SMatrix::<f64, NX, NX>::zeros();
+        let mut index = NX;
+        for i in 0..NX {
+            for j in i..NX {
+                covariance[(i, j)] = values[index];
+                covariance[(j, i)] = values[index];
+                index += 1;
+            }
+        }
+        Self { state: SVector::from_column_slice(&values[..NX]), covariance }
+    }
+}
+
+impl<const NX: usize> ForwardRow<NX> {
+    /// Values of [`ForwardRow::pack`]: a flag (1 if the row has a prediction), the filtered
+    /// estimate, the prediction (zeros at the first row) packed as [`Gaussian::pack`], then
+    /// `C` row by row: `1 + NX² + 3 NX + NX²` values, 2.6 kB for 12 states, 1.2 kB for 8.
+    pub const PACKED: usize = 1 + 2 * Gaussian::<NX>::PACKED + NX * NX;
+
+    /// Writes the row into `out` (exactly [`ForwardRow::PACKED`] values), for a backward pass
+    /// over a log kept outside memory.
+    pub fn pack(&self, out: &mut [f64]) {
+        let g = Gaussian::<NX>::PACKED;
+        out.fill(0.0);
+        self.filtered.pack(&mut out[1..1 + g]);
+        if let Some((predicted, cross)) = &self.prediction {
+            out[0] = 1.0;
+            predicted.pack(&mut out[1 + g..1 + 2 * g]);
+            out[1 + 2 * g..].copy_from_slice(cross.transpose().as_slice());
+        }
+    }
+
+    /// The row [`ForwardRow::pack`] wrote into the first [`ForwardRow::PACKED`] of `values`.
+    pub fn unpack(values: &[f64]) -> Self {
+        let g = Gaussian::<NX>::PACKED;
+        let filtered = Gaussian::unpack(&values[1..1 + g]);
+        let prediction = (values[0] == 1.0).then(|| {
+            let cross = SMatrix::<f64, NX, NX>::from_row_slice(&values[1 + 2 * g..Self::PACKED]);
+            (Gaussian::unpack(&values[1 + g..1 + 2 * g]), cross)
+        });
+        Self { filtered, prediction }
+    }
+}
+
 /// One backward step (module documentation): the smoothed estimate at row k from the forward
 /// pass's `row` k, the prediction into row k + 1 with its cross-covariance, and the smoothed
 /// estimate at row k + 1. Allocation-free.
@@ -77,15 +140,34 @@ pub fn backward_step<const NX: usize>(
 /// # Errors
 /// The errors of [`backward_step`], naming the row.
 pub fn smooth<const NX: usize>(rows: &[ForwardRow<NX>]) -> Result<Vec<Gaussian<NX>>, Error> {
+    smooth_segment(rows, None, 0)
+}
+
+/// The smoothed estimates of the consecutive rows `rows` of a forward pass, the first of them
+/// row `first_row` of the log: `next` is `None` when `rows` end the log, else the forward row
+/// that follows them and its smoothed estimate, so that a log can be smoothed segment by
+/// segment from its end, with the same numbers as in one piece.
+///
+/// # Errors
+/// The errors of [`backward_step`], naming the row; a row after the first without a
+/// prediction.
+pub fn smooth_segment<const NX: usize>(
+    rows: &[ForwardRow<NX>],
+    next: Option<(&ForwardRow<NX>, &Gaussian<NX>)>,
+    first_row: usize,
+) -> Result<Vec<Gaussian<NX>>, Error> {
     let Some(last) = rows.last() else { return Ok(Vec::new()) };
     let mut smoothed = vec![last.filtered; rows.len()];
-    for k in (0..rows.len() - 1).rev() {
-        let (predicted, cross) = rows[k + 1]
-            .prediction
-            .as_ref()
-            .ok_or_else(|| Error::from(EstimationError::Input(format!("smoother: row {} has no prediction", k + 1))))?;
-        smoothed[k] = backward_step(&rows[k].filtered, predicted, cross, &smoothed[k + 1])
-            .map_err(|e| e.in_context(&format!("row {k}")))?;
+    let mut later = next.map(|(row, estimate)| (row, *estimate));
+    for k in (0..rows.len()).rev() {
+        if let Some((row, estimate)) = &later {
+            let (predicted, cross) = row.prediction.as_ref().ok_or_else(|| {
+                Error::from(EstimationError::Input(format!("smoother: row {} has no prediction", first_row + k + 1)))
+            })?;
+            smoothed[k] = backward_step(&rows[k].filtered, predicted, cross, estimate)
+                .map_err(|e| e.in_context(&format!("row {}", first_row + k)))?;
+        }
+        later = Some((&rows[k], smoothed[k]));
     }
     Ok(smoothed)
 }

@@ -9,11 +9,53 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::error::{Error, EstimationError};
+use crate::estimate::sigma_points::column;
 
 /// `(M + Mᵀ) / 2`: removes the rounding asymmetry of `A P Aᵀ`-type products, which would
 /// otherwise accumulate from step to step.
 pub fn symmetrise<const N: usize>(matrix: &SMatrix<f64, N, N>) -> SMatrix<f64, N, N> {
     (matrix + matrix.transpose()) * 0.5
+}
+
+/// `A P Aᵀ`, symmetrised, for a transition `A` whose columns from `driving` on are those of
+/// the identity: the Jacobian of the RK4 map of a model whose states from
+/// [`crate::Model::DRIVING_STATES`] on are integrators that never feed back (each RK4 stage
+/// reads only the leading states, so `∂F/∂x_j = e_j` for `j ≥ driving`). With
+/// `A = [A_d | E]` (`A_d` the first `driving` columns, `E` the rest of the identity):
+///
+/// ```text
+/// T = A P     = A_d P[..d, :] + E P[d.., :]
+/// A P Aᵀ = T Aᵀ, column j = T[:, ..d] A[j, ..d]ᵀ + T[:, j] [j ≥ d]
+/// ```
+///
+/// two products over `d` columns instead of `N` (for the paper's five-bar model, 8 of 12:
+/// 2304 multiply-adds instead of 3456). `driving = N` is the plain product.
+pub fn propagate_covariance<const N: usize>(
+    transition: &SMatrix<f64, N, N>,
+    covariance: &SMatrix<f64, N, N>,
+    driving: usize,
+) -> SMatrix<f64, N, N> {
+    let driving = driving.min(N);
+    let mut product = SMatrix::<f64, N, N>::zeros();
+    for j in 0..N {
+        let mut column = SVector::<f64, N>::zeros();
+        for k in 0..driving {
+            column.axpy(covariance[(k, j)], &transition.column(k), 1.0);
+        }
+        for i in driving..N {
+            column[i] += covariance[(i, j)];
+        }
+        product.set_column(j, &column);
+    }
+    let mut propagated = SMatrix::<f64, N, N>::zeros();
+    for j in 0..N {
+        let mut column = if j >= driving { column(&product, j) } else { SVector::zeros() };
+        for k in 0..driving {
+            column.axpy(transition[(j, k)], &product.column(k), 1.0);
+        }
+        propagated.set_column(j, &column);
+    }
+    symmetrise(&propagated)
 }
 
 /// Eigenvalues and orthonormal eigenvectors (as columns) of the symmetric part of `matrix`,
