@@ -3,6 +3,7 @@
 //! Models, integrators, simulators, estimators, controllers, trajectories and the sampled-data
 //! closed loop for fast and flexible robot manipulators. The core does no I/O and never
 //! prints: it takes numbers and returns numbers or an [`Error`].
+//! [`rigid_body`] has the rigid-body dynamics of any serial arm read from its URDF (Featherstone's algorithms).
 //!
 //! Equation tags such as `[E (2.5)]` refer to the five-bar estimation paper, `[C (4)]` to the
 //! PAR2 control paper (both cited in full in `docs/references.md`), and
@@ -20,6 +21,7 @@ pub mod integrate;
 pub mod model;
 pub mod models;
 pub mod parameters;
+pub mod rigid_body;
 pub mod scalar;
 pub mod scenarios;
 pub mod sim;
