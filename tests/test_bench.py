@@ -23,7 +23,8 @@ def _check_fastarm_part(result, filters=bench.FILTERS):
 
 def test_without_peers_times_fastarm_only():
     result = bench.run(repeats=1, steps=STEPS, peers=())
-    _check_fastarm_part(result)
+    _check_fastarm_part(result, bench.ALL_FILTERS)
+    assert set(bench.ALL_FILTERS) >= {"ekf", "ukf", "ukf-additive", "iekf", "sr-ukf", "sr-ukf-additive"}
     assert result["ratios"] == {} and result["skipped"] == {}
     assert result["machine"]["cores"] >= 1 and result["machine"]["cpu"]
     json.dumps(result)
@@ -65,7 +66,7 @@ def test_peer_model_is_fastarms_model():
         ({"steps": 715}, "steps"),
         ({"peers": ("pykalman",)}, "unknown peer"),
         # fastarm's augmented UKF ("ukf") has no counterpart in the peers: not a bench filter.
-        ({"filters": ("ukf",)}, "unknown filter"),
+        ({"filters": ("kalman",)}, "unknown filter"),
     ],
 )
 def test_bad_arguments_are_input_errors(kwargs, match):
@@ -84,7 +85,7 @@ def test_cli_writes_the_json(capsys, tmp_path):
     target = tmp_path / "bench.json"
     code = cli.main(["bench", "--json", str(target), "--repeats", "1", "--steps", str(STEPS), "--peers", "none"])
     assert code == 0, capsys.readouterr().err
-    assert set(json.loads(target.read_text())["results"]["fastarm"]) == {"ekf", "ukf-additive"}
+    assert set(json.loads(target.read_text())["results"]["fastarm"]) == set(bench.ALL_FILTERS)
     assert list(tmp_path.iterdir()) == [target]
 
 

@@ -426,6 +426,11 @@ def bench_python() -> str:
     if per_step:
         parts.append("fastarm from Python against criterion's whole run per step (`docs/results/criterion/`): "
                      + "; ".join(per_step) + ".")
+    others = {name: entry for name, entry in bench["results"].get("fastarm", {}).items()
+              if name not in ("ekf", "ukf-additive")}
+    if others:
+        parts.append("fastarm's filters without a peer, timed the same way: " + "; ".join(
+            f"`{name}` {number(entry['us_per_step'], 3)} µs/step" for name, entry in others.items()) + ".")
     if bench.get("skipped"):
         skipped = "; ".join(f"{peer}: {reason}" for peer, reason in bench["skipped"].items())
         parts.append(f"Not in this run: {skipped}.")
@@ -661,12 +666,34 @@ def stream_benchmark() -> str:
     r = load("stream_benchmark.json")
     header = ["rows", "filter", "`fastarm estimate` Parquet → Parquet", "`fastarm.estimate` in memory, scaled",
               "ratio (target ≤ 2.5)", "peak memory (target ≤ 400 MB)"]
-    rows = [[f"{r['rows']:,}", r["filter"], f"{fixed(r['command_s'], 1)} s",
-             f"{fixed(r['in_memory_scaled_s'], 1)} s (from {r['in_memory_slice_rows']:,} rows)",
-             number(r["ratio"], 2), f"{fixed(r['peak_memory_mb'], 0)} MB"]]
+    rows = [[f"{run['rows']:,}", run["filter"] + (" `--smooth`" if run["smooth"] else ""),
+             f"{fixed(run['command_s'], 1)} s",
+             f"{fixed(run['in_memory_scaled_s'], 1)} s (from {run['in_memory_slice_rows']:,} rows)",
+             number(run["ratio"], 2), f"{fixed(run['peak_memory_mb'], 0)} MB"] for run in r["runs"]]
     caption = (f"`tools/stream_benchmark.py`, one sitting on {r['machine']}: the whole command (read, filter, "
-               "write) against the same filter on rows already in memory.")
+               "write; with `--smooth` also the temporary files and the backward pass) against the same filter "
+               "(and smoother) on rows already in memory.")
     return "\n\n".join([caption, table(header, rows), source("stream_benchmark.json")])
+
+
+def milliseconds(value: float | None) -> str:
+    return "n/a" if value is None else f"{fixed(1000 * value, 0)} ms"
+
+
+def stuck_detection() -> str:
+    r = load("stuck_detection.json")
+    header = ["filter", "frozen encoders found", "delay median / max", "release median / max", "false episodes"]
+    rows = [[d["filter"], f"{d['found']} of {d['runs']}", f"{milliseconds(d['median_delay_s'])} / {milliseconds(d['max_delay_s'])}",
+             f"{milliseconds(d['median_release_s'])} / {milliseconds(d['max_release_s'])}", str(d["false_episodes"])]
+            for d in r["detection"]]
+    rest_header = ["encoders", "runs (s at rest or moving)", "false episodes, ekf", "false episodes, ukf-additive"]
+    rest = [[f"{a['bits']}-bit", f"{a['runs']} ({fixed(a['seconds'], 0)} s)", str(a["episodes"]["ekf"]),
+             str(a["episodes"]["ukf-additive"])] for a in r["false_alarms"]]
+    caption = (f"`tools/stuck_study.py` on {r['machine']}: a link encoder frozen for {number(r['freeze_s'], 2)} s "
+               f"at a random time of the paper scenario, detection after {number(r['stuck_after_s'], 2)} s "
+               "(delay from the freeze to the episode's start, release from the reading's first change to its "
+               "end); then false alarms of quantized encoders on the five-bar that moves 1 rad and comes to rest.")
+    return "\n\n".join([caption, table(header, rows), table(rest_header, rest), source("stuck_detection.json")])
 
 
 TABLES = {
@@ -693,6 +720,7 @@ TABLES = {
     "identification-par2": identification_par2,
     "tuning-study": tuning_study,
     "stream-benchmark": stream_benchmark,
+    "stuck-detection": stuck_detection,
 }
 
 

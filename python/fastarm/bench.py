@@ -57,14 +57,16 @@ import numpy as np
 
 from . import __version__, fivebar
 from .errors import InputError
-from .estimation import estimate
+from .estimation import FILTER_DESCRIPTIONS, estimate
 
-__all__ = ["PEERS", "FILTERS", "TOLERANCES", "STEPS", "Problem", "paper_problem", "run", "add_command"]
+__all__ = ["PEERS", "FILTERS", "ALL_FILTERS", "TOLERANCES", "STEPS", "Problem", "paper_problem", "run", "add_command"]
 
 PEERS = ("filterpy", "dynamax")
 FILTERS = ("ekf", "ukf-additive")
 """fastarm's filters that both peers have, by their fastarm names: the EKF and the additive UKF
 (the paper's augmented UKF, fastarm's ``ukf``, has no counterpart in the peers)."""
+ALL_FILTERS = tuple(FILTER_DESCRIPTIONS)
+"""Every fastarm filter: all are timed, the peers on :data:`FILTERS` only."""
 TOLERANCES = {"ekf": 1e-8, "ukf-additive": 1e-5}
 """Largest relative deviation of a peer's state means from fastarm's."""
 STEPS = 714
@@ -451,7 +453,7 @@ def run(
     repeats: int = 5,
     steps: int = STEPS,
     peers: Sequence[str] = PEERS,
-    filters: Sequence[str] = FILTERS,
+    filters: Sequence[str] = ALL_FILTERS,
     log: Callable[[str], None] | None = None,
 ) -> dict:
     """Time fastarm and the peers on the paper problem and check that they agree.
@@ -462,7 +464,8 @@ def run(
         is reported), after one warm-up run.
     steps: filter steps (714 for the paper scenario; fewer for a quick check).
     peers: some of :data:`PEERS`; one that is not installed is skipped with its reason.
-    filters: some of :data:`FILTERS`.
+    filters: some of :data:`ALL_FILTERS` (all by default); the peers run those of
+        :data:`FILTERS`.
     log: called with one line per measurement (e.g. ``print``).
 
     Returns the content of the JSON file: ``results.<impl>.<filter>.us_per_step``,
@@ -475,8 +478,8 @@ def run(
         if peer not in PEERS:
             raise InputError(f"unknown peer {peer!r}; choose from: {', '.join(PEERS)}")
     for name in filters:
-        if name not in FILTERS:
-            raise InputError(f"unknown filter {name!r}; choose from: {', '.join(FILTERS)}")
+        if name not in ALL_FILTERS:
+            raise InputError(f"unknown filter {name!r}; choose from: {', '.join(ALL_FILTERS)}")
     say = log or (lambda line: None)
     problem = paper_problem(steps)
     results: dict = {"fastarm": {}}
@@ -496,7 +499,7 @@ def run(
             say(f"{peer}: skipped, {reason}")
             continue
         results[peer], agreement[peer], ratios[peer] = {}, {}, {}
-        for name in filters:
+        for name in (n for n in filters if n in FILTERS):
             try:
                 once = _PEER_RUNNERS[peer](problem, name)
                 timing = _time(once, repeats, problem.steps)
@@ -542,6 +545,8 @@ def run(
             "fastarm": "fastarm.estimate from Python (validation, conversion and output moments included)",
             "dynamax": "jax.jit, float64, compilation excluded",
             "ukf-additive": "fastarm's additive UKF (the paper's augmented UKF, fastarm's ukf, has no peer)",
+            "fastarm_only": "fastarm's filters without a counterpart in the peers (ukf, iekf, sr-ukf, "
+            "sr-ukf-additive) are timed the same way, fastarm alone",
             "agreement": "max over rows and states of |x_peer - x_fastarm| / max over rows |x_fastarm| per state",
             "dynamax_diagonal_boost": "dynamax's psd_solve adds 1e-9 I to the innovation covariance before every "
             "solve (fastarm and FilterPy do not); timed as shipped, and the deviation "
@@ -562,9 +567,9 @@ def add_command(commands) -> None:
     """Add ``fastarm bench`` to the ``commands`` subparsers of the ``fastarm`` parser."""
     parser = commands.add_parser(
         "bench",
-        help="time fastarm's EKF and additive UKF against FilterPy and dynamax on the paper problem",
+        help="time fastarm's filters, the EKF and additive UKF against FilterPy and dynamax, on the paper problem",
         description="On the five-bar paper problem (714 steps of 14 ms, paper formulation and settings), time "
-        "fastarm's EKF and additive UKF called from Python, FilterPy's EKF and UKF and dynamax's EKF and UKF "
+        "every fastarm filter called from Python, FilterPy's EKF and UKF and dynamax's EKF and UKF "
         "(jit, float64, compile excluded) in one run: whole run / steps, median of --repeats runs after a "
         "warm-up. Checks that the peers agree with fastarm (EKF 1e-8, UKF 1e-5 relative) and writes microseconds "
         "per step and the ratios peer / fastarm. FilterPy and dynamax come with pip install '.[bench]'; a peer "

@@ -33,6 +33,9 @@ __all__ = ["BATCH_ROWS", "OUTPUT_COLUMNS", "estimate_file"]
 
 OUTPUT_COLUMNS = ("t", *(c for name in fivebar.QUANTITIES for c in (name, f"{name}_std")), "nis")
 """The columns ``fastarm estimate`` writes."""
+SEGMENT_ROWS = 8192
+"""Rows the smoother records and smooths at a time (the core holds about 5 kB per row of a
+segment while it does: its forward rows, unpacked and packed, and the smoothed estimates)."""
 ENCODER_CHANNELS = ("q_l1", "q_l2", *fivebar.MOTOR_COLUMNS, "dq_l1", "dq_l2")
 
 
@@ -191,26 +194,33 @@ class _Forward:
     def run(self, batches: Iterator[Measurements]) -> Iterator[tuple[np.ndarray, np.ndarray | None]]:
         for batch in batches:
             t, z, u = check_rows(self.formulation, batch.t, _measurements(self.formulation, batch), batch.u)
-            out = self.engine.run(t, z, u)
-            self.episodes.add(t, out["stuck"])
-            self.rows += t.size
-            d = self.diagnostics = out["diagnostics"]
-            count, largest = d["output_covariance_repairs"], d["output_covariance_largest_correction"]
-            self.output_repairs = _added(self.output_repairs, count, largest)
-            packed = self.engine.drain_recorded() if self.record else None
-            yield _output_table(t, out["outputs"], out["outputs_std"], out["nis"]), packed
+            # The recording of a whole batch would hold 1.7 kB per row: drain it every segment.
+            step = SEGMENT_ROWS if self.record else t.size
+            for start in range(0, t.size, step):
+                part = slice(start, start + step)
+                yield self._rows(t[part], z[part], u[part])
+
+    def _rows(self, t: np.ndarray, z: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        out = self.engine.run(t, z, u)
+        self.episodes.add(t, out["stuck"])
+        self.rows += t.size
+        d = self.diagnostics = out["diagnostics"]
+        count, largest = d["output_covariance_repairs"], d["output_covariance_largest_correction"]
+        self.output_repairs = _added(self.output_repairs, count, largest)
+        packed = self.engine.drain_recorded() if self.record else None
+        return _output_table(t, out["outputs"], out["outputs_std"], out["nis"]), packed
 
 
 class _Smoother:
     """The Rauch-Tung-Striebel smoother over a forward pass kept in two temporary files: the
     packed forward rows (``forward.f64``: 8 (1 + n² + 3n + n² + p) bytes per row, 2.6 kB for the
     paper's 12 states and 1.2 kB for 8) and the output table (``table.f64``: 8 bytes per column,
-    264 bytes per row). The backward pass runs segment by segment of ``batch_rows`` rows from the
+    264 bytes per row). The backward pass runs segment by segment of :data:`SEGMENT_ROWS` rows from the
     log's end, overwriting the table's estimates, which are then read forward; memory is a few
     segments, whatever the log's length, and the numbers are those of the smoother in one piece."""
 
     def __init__(self, engine, scratch: Path, batch_rows: int):
-        self.engine, self.batch_rows = engine, batch_rows
+        self.engine, self.batch_rows, self.segment_rows = engine, batch_rows, min(batch_rows, SEGMENT_ROWS)
         self.forward_path, self.table_path = scratch / "forward.f64", scratch / "table.f64"
         self.rows, self.width = 0, 0
         self.columns = len(OUTPUT_COLUMNS)
@@ -230,8 +240,8 @@ class _Smoother:
         """Smooths the segments from the last to the first, each with the row after it."""
         after: tuple[np.ndarray, np.ndarray] | None = None
         with open(self.forward_path, "rb") as forward, open(self.table_path, "r+b") as table_file:
-            for start in reversed(range(0, self.rows, self.batch_rows)):
-                count = min(self.batch_rows, self.rows - start)
+            for start in reversed(range(0, self.rows, self.segment_rows)):
+                count = min(self.segment_rows, self.rows - start)
                 packed = _read(forward, start, count, self.width)
                 segment = self.engine.smooth_segment(packed, start, *(after or ()))
                 table = _read(table_file, start, count, self.columns)
