@@ -4,7 +4,7 @@ A Rust core (the private module ``fastarm._core``) holds every model and algorit
 package resolves settings, reads and writes files, draws figures and runs experiments.
 """
 
-from . import estimation, fivebar, identification, par2, tuning
+from . import estimation, fivebar, identification, par2, robot, tuning
 from ._core import __version__
 from .errors import DataError, FastarmError, GeometryError, InputError, NumericalError, ParameterError
 from .estimation import EstimationResult, estimate
@@ -26,6 +26,7 @@ __all__ = [
     "__version__",
     "fivebar",
     "par2",
+    "robot",
     "MODELS",
     "simulate",
     "estimate",

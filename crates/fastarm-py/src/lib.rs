@@ -15,6 +15,7 @@ mod identify;
 mod monte_carlo;
 mod par2;
 mod par2_control;
+mod robot;
 
 use pyo3::prelude::*;
 
@@ -29,5 +30,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     par2::register(m)?;
     par2_control::register(m)?;
     monte_carlo::register(m)?;
+    robot::register(m)?;
     Ok(())
 }
