@@ -426,7 +426,7 @@ impl FeedbackController<6, 2> for FiveBarController {
 /// The filtered differences' default order and cut-off: the best of a grid search (orders 1 to
 /// 6, cut-offs 2 to 40 Hz) of feedback linearisation's link RMSE, measured on the truth, over
 /// the default sine with the default sensors: the baseline's best chance, used on every
-/// trajectory (`tests/fivebar_control.rs` repeats the search).
+/// trajectory (`crates/fastarm-core/tests/suite/fivebar_control.rs` repeats the search).
 pub const DIFFERENCE_ORDER: usize = 3;
 /// See [`DIFFERENCE_ORDER`] (Hz).
 pub const DIFFERENCE_CUTOFF: f64 = 20.0;

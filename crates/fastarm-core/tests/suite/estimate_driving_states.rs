@@ -4,7 +4,7 @@
 //! states driving (automatic Jacobian over all 12) gives bit-identical estimates, covariances and
 //! reports over the paper scenario for both UKFs (sigma points that moved only x9..x12 reuse the
 //! centre's RK4 increment), and for the EKF the same to 1e-12 of each matrix's largest entry
-//! (the two Jacobians agree to rounding, `tests/fivebar_jacobian.rs`); and the shortcut does
+//! (the two Jacobians agree to rounding, `crates/fastarm-core/tests/suite/fivebar_jacobian.rs`); and the shortcut does
 //! skip work: a UKF time update integrates 17 sigma points, not 25 or 57.
 
 use fastarm_core::estimate::registry::{

@@ -6,7 +6,7 @@
 //! indefinite covariance set mid-run (as a checkpoint restore may), so that the repair path is
 //! exercised. Not for the EKF: it propagates P without factorising it and factorises only the
 //! innovation covariance, so an indefinite P set from outside can persist unrepaired (by
-//! design, see tests/estimate_repair.rs); from valid settings its Joseph-form update keeps P
+//! design, see crates/fastarm-core/tests/suite/estimate_repair.rs); from valid settings its Joseph-form update keeps P
 //! positive semi-definite, which is what is checked.
 //!
 //! Also here, as a property over random states and stiffnesses (the test in fivebar_model.rs
