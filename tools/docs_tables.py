@@ -339,10 +339,17 @@ CRITERION = (
      "the same with the disturbance EKF (12 states) and its compensation", ""),
     ("rk4_step/paper", "one RK4 step, paper model (12 states)", ""),
     ("rk4_step/consistent", "one RK4 step, consistent model (8 states)", ""),
-    ("ekf_jacobian/paper", "EKF Jacobian of the RK4 map (num-dual, 8 directions)", ""),
+    ("ekf_step/paper_automatic_jacobian", "EKF step with the Jacobian by automatic differentiation", ""),
+    ("ekf_jacobian/paper", "EKF Jacobian of the RK4 map, analytic (per-joint variational RK4)", ""),
+    ("ekf_jacobian/paper_automatic", "EKF Jacobian of the RK4 map by num-dual, 8 directions", ""),
+    ("covariance_propagation/paper_driving_states", "the EKF's A P Aᵀ over the 8 driving states", ""),
+    ("covariance_propagation/paper_dense", "the same, dense 12 × 12 products", ""),
     ("whole_run_714/ekf_paper", "whole 714-step run, EKF", ""),
     ("whole_run_714/ukf_paper", "whole 714-step run, the paper's augmented UKF", ""),
     ("whole_run_714/ukf-additive_paper", "whole 714-step run, additive UKF", ""),
+    ("whole_run_714/iekf_paper", "whole 714-step run, iterated EKF", ""),
+    ("whole_run_714/sr-ukf_paper", "whole 714-step run, augmented UKF in square-root form", ""),
+    ("whole_run_714/sr-ukf-additive_paper", "whole 714-step run, additive UKF in square-root form", ""),
 )
 
 

@@ -2,8 +2,8 @@
 //! (time update and measurement update) of the EKF, the paper's augmented UKF and the additive
 //! UKF on the 12-state model (the EKF also with the automatic Jacobian it had before the
 //! analytic one, side by side), one RK4 step of each formulation, the EKF's Jacobian of the RK4
-//! map (analytic and automatic),
-//! and whole 714-step runs of the runner (with output moments and stored results), as
+//! map (analytic and automatic), the EKF's `A P Aᵀ` over the driving states against the dense
+//! product, and whole 714-step runs of the runner (with output moments and stored results), as
 //! `fastarm.estimate` makes them.
 //!
 //! Run with `cargo bench -p fastarm-core --bench filters` (add `-- --warm-up-time 1
@@ -25,7 +25,8 @@ use fastarm_core::estimate::registry::{
     PaperAdditiveUnscentedKalmanFilter, PaperExtendedKalmanFilter, PaperUnscentedKalmanFilter,
 };
 use fastarm_core::estimate::run::{Log as FlatLog, run};
-use fastarm_core::estimate::{EstimationModel, EstimatorSpec, Filter, FilterKind, UnscentedScaling};
+use fastarm_core::estimate::symmetric::{propagate_covariance, symmetrise};
+use fastarm_core::estimate::{Estimate, EstimationModel, EstimatorSpec, Filter, FilterKind, UnscentedScaling};
 use fastarm_core::integrate::{ReferenceIntegrator, discrete_jacobian, discrete_step};
 use fastarm_core::models::fivebar::{FiveBarConsistent, FiveBarPaper};
 use fastarm_core::scenarios::fivebar_paper as paper;
@@ -222,6 +223,23 @@ fn ekf_jacobian(c: &mut Bench) {
     });
 }
 
+/// The EKF's `A P Aᵀ` on the paper model: over its 8 driving states
+/// ([`propagate_covariance`]) against the dense product it replaced, at a settled estimate.
+fn covariance_propagation(c: &mut Bench) {
+    let model = FiveBarPaper::default();
+    let log = paper_log();
+    let filter =
+        settled(PaperExtendedKalmanFilter::new(paper_settings()).expect("paper settings are valid"), &model, &log);
+    let (_, a) = model.transition_jacobian(filter.state(), &log.inputs[SETTLE], paper::SAMPLE_PERIOD);
+    let p = *filter.covariance();
+    c.bench_function("covariance_propagation/paper_driving_states", |b| {
+        b.iter(|| propagate_covariance(black_box(&a), black_box(&p), FiveBarPaper::DRIVING_STATES))
+    });
+    c.bench_function("covariance_propagation/paper_dense", |b| {
+        b.iter(|| symmetrise(&(black_box(&a) * black_box(&p) * a.transpose())))
+    });
+}
+
 fn whole_run(c: &mut Bench) {
     for filter in FilterKind::ALL {
         bench_run(c, filter);
@@ -265,7 +283,7 @@ fn par2_control_step(c: &mut Bench) {
 criterion_group! {
     name = fivebar;
     config = configuration();
-    targets = ekf_step, ukf_step, ukf_additive_step, rk4_step, ekf_jacobian, whole_run
+    targets = ekf_step, ukf_step, ukf_additive_step, rk4_step, ekf_jacobian, covariance_propagation, whole_run
 }
 /// One 1 ms five-bar control period of the station alone: the EKF (or the disturbance EKF) on
 /// the loop's six readings, then feedback linearisation, saturation and hold; the readings and

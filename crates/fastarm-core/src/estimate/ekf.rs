@@ -7,7 +7,9 @@ use nalgebra::{SMatrix, SVector};
 use num_dual::{DualSVec64, jacobian};
 
 use crate::error::{Error, EstimationError};
-use crate::estimate::measurement::{Correction, GateMemory, MeasurementMask, UpdateReport, correction};
+use crate::estimate::measurement::{
+    Correction, GateMemory, MeasurementMask, UpdateReport, correction, covariance_times_transpose, sensitivity_times,
+};
 use crate::estimate::repair::Repair;
 use crate::estimate::settings::{FilterSettings, ValidatedSettings};
 use crate::estimate::sigma_points::Moments;
@@ -90,8 +92,8 @@ impl<const NX: usize, const NZ: usize> ExtendedKalmanFilter<NX, NZ> {
         noise: &SMatrix<f64, NZ, NZ>,
         diagnostics: &mut Diagnostics,
     ) -> Result<(SVector<f64, NX>, SMatrix<f64, NX, NX>, Correction<NX, NZ>), Error> {
-        let cross = self.covariance * sensitivity.transpose();
-        let innovation_covariance = symmetrise(&(sensitivity * cross + noise));
+        let cross = covariance_times_transpose(&self.covariance, sensitivity);
+        let innovation_covariance = symmetrise(&(sensitivity_times(sensitivity, &cross) + noise));
         let gain = correction(&cross, &innovation_covariance, innovation, &self.settings.settings.repair)?;
         diagnostics.innovation_covariance.record(gain.repair);
         let k = gain.gain;
@@ -212,7 +214,8 @@ impl<const NX: usize, const NU: usize, const NZ: usize> Filter<NX, NU, NZ> for E
         let mut gate_memory = self.gate_memory;
         let rejected = match &self.settings.settings.innovation_gate {
             Some(gate) => {
-                let variances = (sensitivity * self.covariance * sensitivity.transpose()).diagonal()
+                let cross = covariance_times_transpose(&self.covariance, &sensitivity);
+                let variances = sensitivity_times(&sensitivity, &cross).diagonal()
                     + self.settings.settings.measurement_noise.diagonal();
                 diagnostics.record_gate(mask.gate(&innovation, &variances, gate, &mut gate_memory))
             }
@@ -268,7 +271,8 @@ impl<const NX: usize, const NU: usize, const NZ: usize> Filter<NX, NU, NZ> for E
     ) -> Result<Moments<NY>, Error> {
         require_finite_vector("input u", input)?;
         let (mean, sensitivity) = jacobian(|x: SVector<DualSVec64<NX>, NX>| model.outputs(&x, input), &self.state);
-        let covariance = symmetrise(&(sensitivity * self.covariance * sensitivity.transpose()));
+        let cross = covariance_times_transpose(&self.covariance, &sensitivity);
+        let covariance = symmetrise(&sensitivity_times(&sensitivity, &cross));
         check_finite_result("EKF output moments", &mean, &covariance)?;
         Ok(Moments { mean, covariance, repair: None })
     }

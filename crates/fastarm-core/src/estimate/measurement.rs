@@ -202,6 +202,38 @@ impl<const NZ: usize> UpdateReport<NZ> {
     }
 }
 
+/// `P Hᵀ`, skipping the zeros of `H`: a measurement (or an output) that picks states out (the
+/// encoders and velocity sensors of every model here, the paper model's acceleration and jerk)
+/// has one non-zero per row, so this is a column copy per row instead of `NX²` multiply-adds. Column `i` is `Σ_k H_ik P[:, k]` summed in the
+/// order of the dense product, and a zero term adds nothing, so the numbers are the same.
+pub(crate) fn covariance_times_transpose<const NX: usize, const NZ: usize>(
+    covariance: &SMatrix<f64, NX, NX>,
+    sensitivity: &SMatrix<f64, NZ, NX>,
+) -> SMatrix<f64, NX, NZ> {
+    let mut product = SMatrix::<f64, NX, NZ>::zeros();
+    for i in 0..NZ {
+        let mut column = SVector::<f64, NX>::zeros();
+        for k in 0..NX {
+            let weight = sensitivity[(i, k)];
+            if weight != 0.0 {
+                column.axpy(weight, &covariance.column(k), 1.0);
+            }
+        }
+        product.set_column(i, &column);
+    }
+    product
+}
+
+/// `H C` for the `C` of [`covariance_times_transpose`], skipping the zeros of `H` likewise.
+pub(crate) fn sensitivity_times<const NX: usize, const NZ: usize>(
+    sensitivity: &SMatrix<f64, NZ, NX>,
+    cross: &SMatrix<f64, NX, NZ>,
+) -> SMatrix<f64, NZ, NZ> {
+    SMatrix::from_fn(|i, j| {
+        (0..NX).filter(|&k| sensitivity[(i, k)] != 0.0).fold(0.0, |sum, k| sum + sensitivity[(i, k)] * cross[(k, j)])
+    })
+}
+
 /// The Kalman gain and what is reported with it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Correction<const NX: usize, const NZ: usize> {
