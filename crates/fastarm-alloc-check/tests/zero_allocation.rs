@@ -4,7 +4,8 @@
 //! Filters: EKF, additive UKF and augmented UKF (plain and square-root), paper (12 states) and consistent (8 states)
 //! formulations; one step is a time update, a measurement update and the output moments, as
 //! in a real-time loop that reports acceleration and jerk every sample; and every estimator of
-//! the registry through the online engine.
+//! the registry through the online engine; the rigid-body algorithms on a 7-joint chain from a
+//! URDF and an EKF step on the 28-state elastic arm built on it.
 
 use fastarm_alloc_check::{Allocations, CountingAllocator, count_allocations, is_counting};
 use fastarm_core::estimate::registry::FORMULATIONS;
@@ -269,4 +270,59 @@ fn smoother_backward_step_does_not_allocate() {
         next = backward_step(&filtered, &predicted, &cross, &next).unwrap();
     });
     assert_no_allocation("RTS backward step, 12 states", allocations);
+}
+
+/// The Panda's arm chain (7 joints) read from the URDF the fixtures use, with elastic joints.
+fn elastic_panda() -> fastarm_core::models::arm::ElasticArm7 {
+    use fastarm_core::models::arm::{ElasticArm7, ElasticityTable};
+    use fastarm_core::rigid_body::urdf::{Options, parse};
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/fixtures/rigid_body/urdf/panda.urdf");
+    let text = std::fs::read_to_string(path).unwrap();
+    let locked = [("panda_finger_joint1", 0.015), ("panda_finger_joint2", 0.025)];
+    let options = Options {
+        tip_link: Some("panda_hand_tcp".to_owned()),
+        locked: locked.iter().map(|(name, q)| ((*name).to_owned(), *q)).collect(),
+    };
+    let robot = parse(&text, path, &options).unwrap();
+    let table: String =
+        robot.joints.iter().map(|j| format!("[{}]\nstiffness = 3000.0\nrotor_inertia = 0.1\n", j.name)).collect();
+    let table = ElasticityTable::parse(&table, "panda.toml").unwrap();
+    ElasticArm7::from_robot(&robot, &table, nalgebra::Vector3::new(0.0, 0.0, -9.81)).unwrap()
+}
+
+#[test]
+fn rigid_body_algorithms_and_an_elastic_arm_ekf_step_do_not_allocate() {
+    use fastarm_core::estimate::ExtendedKalmanFilter;
+    use fastarm_core::rigid_body::{forward_dynamics, gravity_torque, inverse_dynamics, mass_matrix};
+    let arm = elastic_panda();
+    let chain = arm.chain().clone();
+    let q = SVector::<f64, 7>::from_fn(|i, _| 0.1 * i as f64);
+    let mut checksum = 0.0;
+    let counted = allocations_over_steps(|k| {
+        let dq = q * (k as f64 * 1e-3);
+        let tau = inverse_dynamics(&chain, &q, &dq, &q);
+        let ddq = forward_dynamics(&chain, &q, &dq, &tau);
+        checksum += ddq[0] + mass_matrix(&chain, &q)[(1, 1)] + gravity_torque(&chain, &q)[2];
+    });
+    assert_no_allocation("RNEA, ABA, CRBA and gravity on the 7-joint Panda", counted);
+    // One EKF step on the 28-state elastic Panda: time update (Jacobian by AD over 28 states),
+    // update with the 35 sensors (joint-torque sensors missing), output moments.
+    let x0 = SVector::<f64, 28>::zeros();
+    let settings = fastarm_core::estimate::FilterSettings::new(
+        x0,
+        SMatrix::identity() * 1e-4,
+        SMatrix::identity() * 1e-6,
+        SMatrix::identity() * 1e-6,
+    );
+    let mut filter = ExtendedKalmanFilter::<28, 35>::new(settings).unwrap();
+    let u = gravity_torque(&chain, &SVector::zeros());
+    let z = SVector::<f64, 35>::from_fn(|i, _| if i >= 28 { f64::NAN } else { 0.0 });
+    let counted = allocations_over_steps(|_| {
+        filter.predict(&arm, &u, 1e-3).unwrap();
+        let report = filter.update(&arm, &z).unwrap();
+        let outputs = filter.output_moments::<_, 49>(&arm, &u).unwrap();
+        checksum += report.normalised_innovation_squared + outputs.mean[0];
+    });
+    assert!(std::hint::black_box(checksum).is_finite());
+    assert_no_allocation("EKF step on the 28-state elastic Panda", counted);
 }
