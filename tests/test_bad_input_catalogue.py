@@ -631,6 +631,18 @@ CATALOGUE: list[Case] = [
         output=_unwritable_folder,
     ),
     cli(
+        "smoothed output in a missing folder",
+        ["estimate", "{log}", "--smooth", "--output", "{output}"],
+        "does not exist",
+        output=lambda tmp: tmp / "missing",
+    ),
+    cli(
+        "smoothed output folder without write permission",
+        ["estimate", "{log}", "--smooth", "--output", "{output}"],
+        "cannot write the smoother's temporary files",
+        output=_unwritable_folder,
+    ),
+    cli(
         "unknown file format",
         ["estimate", "{log}", "--output", "{tmp}/out.json"],
         "unknown output format '.json'",

@@ -22,9 +22,9 @@ from typing import Any
 import numpy as np
 
 from . import fivebar
-from .errors import InputError
+from .errors import DataError, InputError
 from .estimation import STUCK_AFTER, check_rows, online
-from .io.atomic import atomic_output
+from .io.atomic import atomic_output, check_folder
 from .io.logs import log_format, output_format, read_log
 from .io.measurements import Measurements, iter_measurements, write_rows
 from .io.parquet import BATCH_ROWS, ParquetTableWriter, iter_parquet
@@ -87,6 +87,7 @@ def estimate_file(
     if not (isinstance(batch_rows, int) and batch_rows >= 1):
         raise InputError(f"batch_rows = {batch_rows!r}: must be a positive integer")
     kind = output_format(output)
+    folder = check_folder(output)
     batches, reordered = _batches(Path(source), batch_rows, topic, joints, motor_joints)
     first = next(batches)
     formulation, channels = _formulation(formulation, first)
@@ -115,8 +116,7 @@ def estimate_file(
     forward = _Forward(engine, formulation, episodes, record=smooth)
     passes = forward.run(_chain(first, batches))
     if smooth:
-        # Beside the output: a log's forward pass is several times its size, and /tmp may be small.
-        with tempfile.TemporaryDirectory(prefix=".fastarm-smooth-", dir=Path(output).resolve().parent) as scratch:
+        with _scratch_folder(output, folder) as scratch:
             smoother = _Smoother(engine, Path(scratch), batch_rows)
             smoother.store(passes)
             smoother.backward()
@@ -132,6 +132,17 @@ def estimate_file(
         "stuck_episodes": episodes.finish(),
         "reordered": reordered,
     }
+
+
+def _scratch_folder(output: str | os.PathLike[str], folder: Path) -> tempfile.TemporaryDirectory:
+    """A temporary folder beside the output, for the smoother's forward pass: it is several times
+    the log's size, and /tmp may be small."""
+    try:
+        return tempfile.TemporaryDirectory(prefix=".fastarm-smooth-", dir=folder)
+    except OSError as error:
+        raise DataError(
+            f"{output}: cannot write the smoother's temporary files in '{folder}' ({error.strerror or error})"
+        ) from None
 
 
 def _write(output: str | os.PathLike[str], kind: str, tables: Iterable[np.ndarray]) -> None:
