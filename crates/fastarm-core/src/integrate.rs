@@ -32,8 +32,8 @@ pub fn rk4_increment<T: Real, const N: usize>(
     (k1 + (k2 + k3) * T::from(2.0) + k4) * sixth
 }
 
-/// The discrete-time model `x_k = F(x_{k-1}, u)`: one RK4 step of the model over `dt`, the
-/// input held constant.
+/// The discrete-time model `x_k = F(x_{k-1}, u)`: RK4 over `dt` in [`Model::substeps`] equal
+/// steps (one for the five-bar and PAR2), the input held constant.
 pub fn discrete_step<M, T, const NX: usize, const NU: usize, const NZ: usize>(
     model: &M,
     x: &SVector<T, NX>,
@@ -48,7 +48,8 @@ where
 }
 
 /// The increment `F(x, u) − x` of the discrete map. It depends on the leading
-/// [`Model::DRIVING_STATES`] states of `x` only, since every RK4 stage reads only those.
+/// [`Model::DRIVING_STATES`] states of `x` only, since every RK4 stage reads only those. With
+/// `n = Model::substeps(dt) > 1` it is the sum of the increments of `n` steps of `dt / n`.
 pub fn discrete_increment<M, T, const NX: usize, const NU: usize, const NZ: usize>(
     model: &M,
     x: &SVector<T, NX>,
@@ -59,7 +60,13 @@ where
     M: Model<NX, NU, NZ>,
     T: Real,
 {
-    rk4_increment(|x| model.dynamics(x, u), x, dt)
+    let substeps = model.substeps(dt).max(1);
+    let h = dt / substeps as f64;
+    let mut increment = rk4_increment(|x| model.dynamics(x, u), x, h);
+    for _ in 1..substeps {
+        increment += rk4_increment(|x| model.dynamics(x, u), &(x + increment), h);
+    }
+    increment
 }
 
 /// The discrete map `F(x, u)` and its exact Jacobian `A = dF/dx` in one forward-mode pass over

@@ -56,13 +56,20 @@ pub trait Model<const NX: usize, const NU: usize, const NZ: usize>: Sync {
     /// structure. None unless a model says so.
     const DISTURBANCES: &'static [Disturbance] = &[];
 
+    /// How many equal RK4 sub-steps the discrete map `F` takes over a step of `dt`
+    /// ([`integrate::discrete_increment`]): 1 unless a model with fast modes (a stiff elastic
+    /// joint) says otherwise, since one RK4 step over a tenth of a period or more is unstable.
+    fn substeps(&self, _dt: f64) -> usize {
+        1
+    }
+
     /// Continuous dynamics `f(x, u)`: the time derivative of the state.
     fn dynamics<T: Real>(&self, x: &SVector<T, NX>, u: &SVector<f64, NU>) -> SVector<T, NX>;
 
     /// Noise-free measurement `h(x)`.
     fn measure<T: Real>(&self, x: &SVector<T, NX>) -> SVector<T, NZ>;
 
-    /// The discrete map `F(x, u)` (one RK4 step over `dt`) and its exact Jacobian `dF/dx`, by
+    /// The discrete map `F(x, u)` (RK4 over `dt`, [`Model::substeps`]) and its exact Jacobian `dF/dx`, by
     /// [`integrate::discrete_jacobian`] over all `NX` states. A model with
     /// `DRIVING_STATES < NX` overrides it to differentiate over those only.
     fn transition_jacobian(

@@ -5,7 +5,7 @@
 //!
 //! The measured numbers are printed (`--nocapture`) and quoted in docs/rigid_body.md.
 
-use fastarm_core::integrate::rk4_step;
+use fastarm_core::integrate::{discrete_step, rk4_step};
 use fastarm_core::model::{Model, Outputs};
 use fastarm_core::models::arm::{
     AnyChain, Drive, ElasticArm, ElasticArm1, ElasticArm2, ElasticArm7, ElasticJoint, ElasticityTable, RigidArm2,
@@ -368,7 +368,22 @@ fn the_sub_step_resolves_the_spring_frequency() {
     let arm = ElasticArm7::from_robot(&robot, &table_for(&robot, "stiffness = 3000.0\nrotor_inertia = 0.1"), gravity())
         .unwrap();
     println!("elastic Panda (K = 3000 N m/rad, B = 0.1 kg m²): {} sub-steps per ms", arm.substeps(1e-3));
-    assert!(arm.substeps(1e-3) >= 2);
+    let substeps = arm.substeps(1e-3);
+    assert!(substeps >= 2);
+    // The filters' discrete map takes them: F over 1 ms is `substeps` RK4 steps of 1 ms / n.
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let x: SVector<f64, 28> = random(&mut rng, 0.5);
+    let u: SVector<f64, 7> = random(&mut rng, 5.0);
+    let mut by_hand = x;
+    for _ in 0..substeps {
+        by_hand = rk4_step(|y| arm.dynamics(y, &u), &by_hand, 1e-3 / substeps as f64);
+    }
+    let mapped = discrete_step::<_, f64, 28, 7, 35>(&arm, &x, &u, 1e-3);
+    assert!((mapped - by_hand).amax() <= 1e-12 * by_hand.amax(), "{}", (mapped - by_hand).amax());
+    // and its exact Jacobian differentiates through them (dual arithmetic rounds differently in
+    // the last bit; before num-dual's tanh overflowed, it was NaN here).
+    let (image, _) = arm.transition_jacobian(&x, &u, 1e-3);
+    assert!((image - mapped).amax() <= 1e-12 * mapped.amax());
 }
 
 fn table_error(text: &str, robot: &Robot) -> String {

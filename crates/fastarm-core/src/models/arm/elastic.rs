@@ -228,6 +228,11 @@ impl<const N: usize, const NX: usize, const NZ: usize, const NY: usize> Model<NX
     const MEASURED_STATES: [Option<usize>; NZ] = leading_states(4 * N);
     const DISTURBANCES: &'static [Disturbance] = Self::DISTURBANCE_TABLE.split_at(2 * N).0;
 
+    /// [`ElasticArm::substeps`]: at least 20 RK4 steps per period of the fastest mode.
+    fn substeps(&self, dt: f64) -> usize {
+        ElasticArm::substeps(self, dt)
+    }
+
     fn dynamics<T: Real>(&self, x: &SVector<T, NX>, u: &SVector<f64, N>) -> SVector<T, NX> {
         let (_, link, motor) = self.accelerations(x, u);
         SVector::from_fn(|i, _| match i / N {

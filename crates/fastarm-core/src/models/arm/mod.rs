@@ -124,7 +124,7 @@ impl Drive {
     /// The friction torque `b v + f_c tanh(v / v_c)` at the rotor velocity `v`. The `tanh`
     /// keeps the model smooth, so that RK4 and the dual-number Jacobians see no jump at `v = 0`.
     pub fn friction<T: Real>(&self, velocity: T) -> T {
-        velocity * self.viscous_friction + (velocity / self.coulomb_velocity).tanh() * self.coulomb_friction
+        velocity * self.viscous_friction + smooth_sign(velocity / self.coulomb_velocity) * self.coulomb_friction
     }
 
     /// Finite values, `B ≥ 0` (`> 0` when `rotor_required`), frictions `≥ 0`, `v_c > 0`.
@@ -457,6 +457,13 @@ impl AnyChain {
             Ok(())
         })
     }
+}
+
+/// `tanh(s)`, exactly ±1 beyond |s| = 20 (where tanh is ±1 to 4e-18 and its derivative below
+/// 2e-17): num-dual computes a dual number's tanh as sinh / cosh, which overflows to NaN
+/// beyond |s| ≈ 710, reached by a rotor at 7 rad/s with the default v_c = 0.01 rad/s.
+fn smooth_sign<T: Real>(s: T) -> T {
+    if s.re().abs() > 20.0 { T::from(s.re().signum()) } else { s.tanh() }
 }
 
 #[cfg(test)]
