@@ -3,7 +3,7 @@
 use nalgebra::SVector;
 
 use super::Chain;
-use super::spatial::SpatialVector;
+use super::spatial::{SpatialVector, Transform};
 use crate::scalar::Real;
 
 /// The joint forces `τ = M(q) q̈ + C(q, q̇) q̇ + g(q)` that give the chain the accelerations `q̈`
@@ -36,15 +36,7 @@ pub fn inverse_dynamics<T: Real, const N: usize>(
         let inertia = chain.inertia(i);
         forces[i] = inertia.apply(&acceleration) + velocity.cross_force(&inertia.apply(&velocity));
     }
-    let mut tau = SVector::zeros();
-    for i in (0..N).rev() {
-        tau[i] = forces[i].project(&chain.subspace(i));
-        if i > 0 {
-            let on_parent = transforms[i].inverse_apply_force(&forces[i]);
-            forces[i - 1] += on_parent;
-        }
-    }
-    tau
+    joint_forces(chain, &transforms, forces)
 }
 
 /// The generalised gravity `g(q) = ID(q, 0, 0)`: the joint forces that hold the chain still at
@@ -58,6 +50,16 @@ pub fn gravity_torque<T: Real, const N: usize>(chain: &Chain<N>, q: &SVector<T, 
         acceleration = transforms[i].apply_motion(&acceleration);
         forces[i] = chain.inertia(i).apply(&acceleration);
     }
+    joint_forces(chain, &transforms, forces)
+}
+
+/// The inward pass of the RNEA ([RBDA Table 5.1]): `τᵢ = Sᵢᵀ fᵢ`, `fᵢ₋₁ += ⁱXᵢ₋₁ᵀ fᵢ`, from
+/// the bodies' net forces `forces`.
+fn joint_forces<T: Real, const N: usize>(
+    chain: &Chain<N>,
+    transforms: &[Transform<T>; N],
+    mut forces: [SpatialVector<T>; N],
+) -> SVector<T, N> {
     let mut tau = SVector::zeros();
     for i in (0..N).rev() {
         tau[i] = forces[i].project(&chain.subspace(i));
