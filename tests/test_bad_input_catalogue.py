@@ -209,6 +209,18 @@ def cli(kind, arguments, fragment, usage=False, output="out.csv", setup=None):
     return Case(kind, "CLI", 2, fragment, cli=make, usage=usage)
 
 
+
+def _urdf(joint=None, inertia='ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"', mass='<mass value="1"/>'):
+    """A setup writing ``arm.urdf``, a one-joint arm, with the joint or the inertial replaced."""
+    joint = joint or (
+        '<joint name="shoulder" type="revolute"><parent link="base"/><child link="arm"/><axis xyz="0 1 0"/></joint>'
+    )
+    text = (
+        '<?xml version="1.0"?>\n<robot name="arm">\n  <link name="base"/>\n'
+        f'  <link name="arm"><inertial>{mass}<inertia {inertia}/></inertial></link>\n  {joint}\n</robot>\n'
+    )
+    return lambda tmp: (tmp / "arm.urdf").write_text(text)
+
 def c_abi(kind, call, status, fragment):
     return Case(kind, "C", status, fragment, api=call)
 
@@ -560,9 +572,9 @@ CATALOGUE: list[Case] = [
     python("innovation gate ≤ 0", estimate(gate=0.0), InputError, "innovation gate threshold = 0"),
     python(
         "unknown model name",
-        lambda: fastarm.estimate("robot", t=T, z=Z),
+        lambda: fastarm.estimate("scara", t=T, z=Z),
         InputError,
-        "unknown model 'robot'; known models: fivebar",
+        "unknown model 'scara'; known models: fivebar",
     ),
     python(
         "unknown filter name",
@@ -649,7 +661,31 @@ CATALOGUE: list[Case] = [
         output="out.json",
     ),
     cli("missing file", ["estimate", "{tmp}/absent.csv", "--output", "{output}"], "absent.csv: no such file"),
-    cli("unknown model name", ["simulate", "robot", "--output", "{output}"], "invalid choice: 'robot'", usage=True),
+    cli("unknown model name", ["simulate", "scara", "--output", "{output}"], "invalid choice: 'scara'", usage=True),
+    cli(
+        "URDF joint without its child link",
+        ["simulate", "robot", "--robot", "{tmp}/arm.urdf", "--output", "{output}"],
+        "arm.urdf:5: <joint 'shoulder'>: joint without <child link=…>",
+        setup=_urdf(joint='<joint name="shoulder" type="revolute"><parent link="base"/></joint>'),
+    ),
+    cli(
+        "URDF inertia not positive definite",
+        ["simulate", "robot", "--robot", "{tmp}/arm.urdf", "--output", "{output}"],
+        "arm.urdf:4: <link 'arm'>:",
+        setup=_urdf(inertia='ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="-1"'),
+    ),
+    cli(
+        "URDF inertial without mass",
+        ["simulate", "robot", "--robot", "{tmp}/arm.urdf", "--output", "{output}"],
+        "arm.urdf:4: <link 'arm'>: <inertial> has no <mass>",
+        setup=_urdf(mass=""),
+    ),
+    cli(
+        "arm log without its torque columns",
+        ["estimate", "{tmp}/arm.csv", "--robot", "{tmp}/arm.urdf", "--output", "{output}"],
+        "missing the applied torque column(s) tau_shoulder",
+        setup=lambda tmp: (_urdf()(tmp), (tmp / "arm.csv").write_text("t,q_shoulder\n0,0\n0.001,0\n")),
+    ),
     cli(
         "unknown filter name",
         ["estimate", "{log}", "--filter", "kf", "--output", "{output}"],

@@ -83,7 +83,7 @@ def test_parameter_overrides_reach_the_simulation(tmp_path):
             "cannot read parameter file",
         ),
         (["simulate", "fivebar", "--set", "K1", "--output", "{tmp}/x.csv"], "expected NAME=NUMBER"),
-        (["simulate", "robot", "--output", "{tmp}/x.csv"], "invalid choice"),
+        (["simulate", "scara", "--output", "{tmp}/x.csv"], "invalid choice"),
     ],
 )
 def test_errors_are_one_line_with_exit_code_2_and_no_output(tmp_path, args, match):

@@ -14,11 +14,14 @@ from .tuning import TuningResult, tune
 MODELS = estimation.ROBOTS
 
 
-def simulate(model: str = "fivebar", **settings):
+def simulate(model: str | robot.Robot = "fivebar", **settings):
     """Simulate a robot's truth and noisy sensors; ``settings`` as for the model's ``simulate``
-    (five-bar: :func:`fastarm.fivebar.simulate`)."""
+    (five-bar: :func:`fastarm.fivebar.simulate`; an arm from its URDF, a
+    :class:`fastarm.robot.Robot`: :func:`fastarm.robot.simulate`)."""
+    if isinstance(model, robot.Robot):
+        return robot.simulate(model, **settings)
     if model != "fivebar":
-        raise InputError(f"unknown model {model!r}; known models: {', '.join(MODELS)}")
+        raise InputError(f"unknown model {model!r}; known models: {', '.join(MODELS)}, or a fastarm.robot.Robot")
     return fivebar.simulate(**settings)
 
 

@@ -200,6 +200,7 @@ class OnlineEstimator:
         gate: float | None = None,
         stuck: tuple[float, float] | None = None,
         parameters: dict[str, float] | None = None,
+        robot: Robot | None = None,
     ) -> OnlineEstimator: ...
     def run(
         self, t: NDArray[np.float64], z: NDArray[np.float64], u: NDArray[np.float64], *, smooth: bool = False
@@ -236,6 +237,7 @@ def tune(
     gate: float | None = None,
     stuck: tuple[float, float] | None = None,
     parameters: dict[str, float] | None = None,
+    robot: Robot | None = None,
     max_evaluations: int,
     tolerance: float,
 ) -> dict[str, Any]: ...
@@ -366,6 +368,22 @@ class Robot:
     @property
     def elastic(self) -> bool: ...
     def elasticity(self) -> dict[str, dict[str, float]] | None: ...
+    @property
+    def kind(self) -> str: ...
+    def quantities(self) -> dict[str, list[str]]: ...
+    def simulate(
+        self,
+        *,
+        duration: float,
+        period: float,
+        bandwidth: float,
+        seed: int,
+        link_counts: float | None,
+        motor_counts: float | None,
+        velocity_std: float | None = None,
+        torque_std: float | None = None,
+        reference: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
+    ) -> tuple[list[str], NDArray[np.float64]]: ...
     def inverse_dynamics(
         self, q: NDArray[np.float64], dq: NDArray[np.float64], ddq: NDArray[np.float64]
     ) -> NDArray[np.float64]: ...

@@ -116,14 +116,31 @@ def _add_simulate(commands) -> None:
         "--cycles of the Table I cycle at 2 kHz and write its log: t, the encoder angles q1,q2, the torques "
         "tau1,tau2 (each held from its sample to the next), then true_q1,true_q2,true_dq1,true_dq2.",
     )
-    parser.add_argument("model", choices=["fivebar", "par2"], help="robot model")
+    parser.add_argument("model", choices=["fivebar", "par2", "robot"], help="robot model (robot: an arm from --robot)")
+    _robot_options(parser)
+    parser.add_argument(
+        "--trajectory",
+        default="sine",
+        metavar="sine|FILE",
+        help="robot: the reference, sine (every joint 0.3 rad at 0.3 Hz about the middle of its limits, phases "
+        "staggered) or a CSV with columns t, q_d_<joint> (default %(default)s)",
+    )
+    parser.add_argument(
+        "--bandwidth", type=float, default=5.0, help="robot: the built-in controller's bandwidth in Hz (default 5)"
+    )
+    parser.add_argument(
+        "--velocity-std", type=float, metavar="RAD_PER_S", help="robot: add velocity sensors with this noise"
+    )
+    parser.add_argument(
+        "--torque-std", type=float, metavar="NM", help="robot, elastic: add joint-torque sensors with this noise"
+    )
     parser.add_argument("--controller", default="pd", help="par2: pd or dm (default %(default)s)")
     parser.add_argument("--cycles", type=int, default=3, help="par2: pick-and-place cycles (default %(default)s)")
     parser.add_argument(
         "--duration", type=float, default=paper["duration"], help="length of the run in s (default %(default)s)"
     )
     parser.add_argument(
-        "--dt", type=float, default=paper["sample_period"], help="sampling period in s (default %(default)s)"
+        "--dt", type=float, help=f"sampling period in s (default {paper['sample_period']}; robot: 0.001)"
     )
     parser.add_argument("--seed", type=int, default=1, help="measurement noise seed (default %(default)s)")
     parser.add_argument(
@@ -147,7 +164,10 @@ def _simulate(args) -> int:
 
     if args.model == "par2":
         return _simulate_par2(args)
-    simulation = fivebar.simulate(args.duration, args.dt, args.seed, args.u, params=_resolved_parameters(args))
+    if args.model == "robot":
+        return _simulate_robot(args)
+    dt = fivebar.PAPER["sample_period"] if args.dt is None else args.dt
+    simulation = fivebar.simulate(args.duration, dt, args.seed, args.u, params=_resolved_parameters(args))
     write_simulation(args.output, simulation)
     print(f"wrote {args.output} ({len(simulation.t)} rows, t = 0 to {simulation.t[-1]:.3f} s)")
     if args.plot:
@@ -156,6 +176,56 @@ def _simulate(args) -> int:
         plot_fivebar_simulation(simulation, args.plot)
         print(f"wrote {args.plot}")
     return 0
+
+
+def _simulate_robot(args) -> int:
+    from . import robot
+    from .io.logs import write_log
+
+    arm = _robot(args, required_for="simulate robot")
+    simulation = robot.simulate(
+        arm,
+        trajectory=args.trajectory,
+        duration=args.duration,
+        dt=1e-3 if args.dt is None else args.dt,
+        seed=args.seed,
+        bandwidth=args.bandwidth,
+        velocity_std=args.velocity_std,
+        torque_std=args.torque_std,
+    )
+    write_log(args.output, list(simulation.columns), simulation.table)
+    print(
+        f"wrote {args.output} ({simulation.t.size} rows, t = 0 to {simulation.t[-1]:.3f} s; {arm.kind} "
+        f"{arm.name}, {arm.dof} joints)"
+    )
+    if args.plot:
+        from .plots import plot_arm_simulation
+
+        plot_arm_simulation(simulation, args.plot)
+        print(f"wrote {args.plot}")
+    return 0
+
+
+def _robot_options(parser: argparse.ArgumentParser) -> None:
+    """--robot, --elasticity, --tip: an arm from its URDF."""
+    parser.add_argument("--robot", type=Path, metavar="FILE.urdf", help="an arm from its URDF (1 to 7 movable joints)")
+    parser.add_argument(
+        "--elasticity",
+        type=Path,
+        metavar="FILE.toml",
+        help="with --robot: the joints' elasticity table (stiffness, damping, rotor_inertia, ...); without it the "
+        "arm is rigid",
+    )
+    parser.add_argument("--tip", metavar="LINK", help="with --robot: the chain's tip link (default: the unique chain)")
+
+
+def _robot(args, required_for: str):
+    """The arm of --robot, --elasticity and --tip."""
+    from . import robot
+
+    if args.robot is None:
+        raise InputError(f"{required_for} needs --robot FILE.urdf")
+    return robot.load(args.robot, tip=args.tip, elasticity=args.elasticity)
 
 
 def _simulate_par2(args) -> int:
@@ -246,8 +316,9 @@ def _filter_options(parser: argparse.ArgumentParser) -> None:
 
     _bag_options(parser)
     parser.add_argument("--model", choices=["fivebar"], default="fivebar", help="robot model (default %(default)s)")
+    _robot_options(parser)
     parser.add_argument(
-        "--filter", choices=FILTERS, default="ukf", help="ukf is the paper's augmented UKF (default %(default)s)"
+        "--filter", choices=FILTERS, help="ukf is the paper's augmented UKF (default ukf; with --robot: ekf)"
     )
     parser.add_argument(
         "--formulation",
@@ -257,8 +328,7 @@ def _filter_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--init",
         choices=INITIALISATIONS,
-        default="paper",
-        help="initial state: the paper's x0 or the first measurement (default %(default)s)",
+        help="initial state: the paper's x0 or the first measurement (default paper; with --robot: first-measurement)",
     )
     parser.add_argument(
         "--q-diag",
@@ -316,6 +386,14 @@ def _measurements(args):
     return log, formulation, z, (*columns[:2], *fivebar.MOTOR_COLUMNS, *columns[2:])
 
 
+def _arm_log(args, arm):
+    """An arm's whole log (`tune`), its kind, its measurement matrix and column names."""
+    from .streaming import arm_batches
+
+    batches = list(arm_batches(args.input, 1 << 62, arm, args.topic, args.joints, args.motor_joints))
+    return batches[0], arm.kind, batches[0].z, tuple(arm.measurement_names)
+
+
 def _filter_settings(args, formulation: str) -> dict:
     """The filter's settings of `estimate` and `tune` as :func:`fastarm.estimate` takes them."""
     matrices = {"P0": args.p0_diag, "Q": args.q_diag, "R": args.r_diag, "Q_period": args.q_period}
@@ -336,8 +414,9 @@ def _filter_settings(args, formulation: str) -> dict:
     if args.stuck_after is not None and not args.stuck_after >= 0:
         raise InputError(f"--stuck-after = {args.stuck_after}: must be a time in s, or 0 for no detection")
     stuck = {} if args.stuck_after is None else {"stuck_after": args.stuck_after or None}
+    arm = args.robot is not None
     return {
-        "init": args.init,
+        "init": args.init or ("first-measurement" if arm else "paper"),
         **matrices,
         **stuck,
         "alpha": args.alpha,
@@ -345,7 +424,7 @@ def _filter_settings(args, formulation: str) -> dict:
         "kappa": args.kappa,
         "repair": args.repair,
         "gate": args.gate,
-        "params": _resolved_parameters(args),
+        "params": None if arm else _resolved_parameters(args),
     }
 
 
@@ -355,12 +434,13 @@ def _estimate(args) -> int:
     output_format(args.output)
     from .streaming import estimate_file
 
-    formulation = args.formulation or _default_formulation(args)
+    model = _estimation_model(args)
+    formulation = args.formulation or (model.kind if args.robot else _default_formulation(args))
     settings = _filter_settings(args, formulation)
     summary = estimate_file(
         args.input,
         args.output,
-        args.model,
+        model,
         args.filter,
         formulation,
         smooth=args.smooth,
@@ -372,6 +452,18 @@ def _estimate(args) -> int:
     _print_estimate(args, summary["rows"], formulation, summary["diagnostics"], summary["reordered"])
     _print_stuck(summary["stuck_episodes"])
     return 0
+
+
+def _estimation_model(args):
+    """The model of `estimate` and `tune`: --model, or the arm of --robot; sets the filter's
+    default (the EKF for an arm: the augmented UKF's 2n + m dimensions are many for an arm)."""
+    if args.robot is None:
+        if args.elasticity is not None or args.tip is not None:
+            raise InputError("--elasticity and --tip go with --robot FILE.urdf")
+        args.filter = args.filter or "ukf"
+        return args.model
+    args.filter = args.filter or "ekf"
+    return _robot(args, required_for="an arm's estimate")
 
 
 def _default_formulation(args) -> str:
@@ -449,10 +541,11 @@ def _tune(args) -> int:
             check_folder(path)
     if args.max_evaluations < 1:
         raise InputError(f"--max-evaluations = {args.max_evaluations}: must be at least 1")
-    log, formulation, z, _ = _measurements(args)
+    model = _estimation_model(args)
+    log, formulation, z, _ = _measurements(args) if args.robot is None else _arm_log(args, model)
     settings = _filter_settings(args, formulation)
     result = tune(
-        args.model,
+        model,
         args.filter,
         formulation,
         t=log.t,
@@ -531,10 +624,11 @@ def _add_reproduce(commands) -> None:
     )
     parser.add_argument(
         "experiment",
-        choices=["fivebar", "par2", "fivebar-control", "identification", "tuning", "all"],
+        choices=["fivebar", "par2", "fivebar-control", "identification", "tuning", "arm", "all"],
         help="which experiment (fivebar-control: the five-bar tracking loop's benchmark and robustness; "
         "identification: the five-bar's identification from logs; tuning: Q and R learned from logs of robots "
-        "the filter does not know; all: every one, one report)",
+        "the filter does not know; arm: the shipped three-joint elastic arm from its URDF, simulated and "
+        "estimated; all: every one, one report)",
     )
     parser.add_argument(
         "--output-dir", type=Path, default=Path("results"), help="folder to write (default %(default)s)"
@@ -622,6 +716,17 @@ def _reproduce(args) -> int:
             + ", ".join(f"{name} {value:.2f}" for name, value in result["worst_ratio"].items())
         )
         sections.append(tuning_study.report_markdown(result, prefix="tuning/"))
+    if args.experiment in ("arm", "all"):
+        from .experiments import arm_example
+
+        folder = args.output_dir if args.experiment == "arm" else args.output_dir / "arm"
+        result = arm_example.write(arm_example.run(), folder)
+        print(
+            f"arm from its URDF ({result['settings']['robot']}, {result['settings']['kind']}): largest RMSE "
+            + ", ".join(f"{q} {100 * max(j.values()):.1f} %" for q, j in result["errors"].items())
+            + " of the RMS"
+        )
+        sections.append(arm_example.report_markdown(result, prefix="arm/"))
     if args.sweep is not None:
         from .sweep_report import write as write_sweep
 
@@ -1141,7 +1246,8 @@ def _add_params(commands) -> None:
         description="List the parameters of a model: name, value, unit and meaning. With --params or --set, "
         "the values shown are the resolved ones (and invalid overrides are reported).",
     )
-    parser.add_argument("model", choices=["fivebar", "par2"], help="robot model")
+    parser.add_argument("model", choices=["fivebar", "par2", "robot"], help="robot model (robot: an arm from --robot)")
+    _robot_options(parser)
     _parameter_options(parser)
     parser.set_defaults(run=_params)
 
@@ -1149,6 +1255,8 @@ def _add_params(commands) -> None:
 def _params(args) -> int:
     from . import par2
 
+    if args.model == "robot":
+        return _params_robot(args)
     resolved = _resolved_parameters(args)
     table = par2.parameter_table() if args.model == "par2" else fivebar.parameter_table()
     # Link constants not given are derived from the link data: shown with their values.
@@ -1158,6 +1266,23 @@ def _params(args) -> int:
             print(f"{name:>5} = {resolved[name]:<10.6g} {unit:<10} {description}")
         else:
             print(f"{name:>5} = {derived[name]:<10.6g} {unit:<10} derived from the link data; may be given instead")
+    return 0
+
+
+def _params_robot(args) -> int:
+    arm = _robot(args, required_for="params robot")
+    print(f"{arm.name}: {arm.kind} arm, {arm.dof} joints from '{arm.root_link}' to '{arm.tip_link}' ({arm.file})")
+    if arm.locked:
+        print("locked: " + ", ".join(f"{name} = {q:g}" for name, q in arm.locked.items()))
+    print(f"gravity {arm.gravity} m/s^2")
+    elasticity = arm.elasticity or {}
+    for joint in arm.joint_names:
+        entry = elasticity.get(joint)
+        values = "" if entry is None else "  " + ", ".join(f"{key} = {value:g}" for key, value in entry.items())
+        print(f"  {joint}{values}")
+    print(f"states: {', '.join(arm.state_names)}")
+    print(f"measurements (log columns, each optional): {', '.join(arm.measurement_names)}")
+    print(f"inputs: {', '.join(arm.input_names)}")
     return 0
 
 

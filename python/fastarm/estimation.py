@@ -14,6 +14,7 @@ import numpy as np
 
 from . import _core, fivebar
 from .errors import InputError
+from .robot import Robot
 
 __all__ = [
     "ROBOTS",
@@ -68,7 +69,8 @@ class EstimationResult:
     ----------
     t: (n,) row times.
     estimates: (n, 12) posterior means of :data:`fastarm.fivebar.QUANTITIES` (angles,
-        velocities, link acceleration and jerk), whichever the formulation.
+        velocities, link acceleration and jerk), whichever the formulation; for an arm, of its
+        :attr:`fastarm.robot.Robot.output_names` (``names``).
     std: (n, 12) their posterior standard deviations.
     state: (n, 12 or 8) posterior state means; ``state_std`` their standard deviations.
     innovation: (n, m) measurement innovations (NaN where the measurement was missing), m the
@@ -91,6 +93,9 @@ class EstimationResult:
     stuck: np.ndarray
     diagnostics: dict
     settings: dict = field(repr=False)
+    names: tuple[str, ...] = fivebar.QUANTITIES
+    """The columns of ``estimates``: :data:`fastarm.fivebar.QUANTITIES`, or an arm's
+    :attr:`fastarm.robot.Robot.output_names`."""
 
     def stuck_episodes(self, channels) -> list[tuple[str, float, float | None]]:
         """Each stuck episode as ``(channel, start, end)`` in s, ``end`` None if it lasts to the
@@ -104,14 +109,16 @@ class EstimationResult:
         return sorted(episodes, key=lambda e: e[1])
 
     def estimate(self, name: str) -> np.ndarray:
-        """The estimate of quantity ``name`` (e.g. ``"dddq_l1"``)."""
-        return self.estimates[:, fivebar.QUANTITIES.index(name)]
+        """The estimate of quantity ``name`` (e.g. ``"dddq_l1"``, or ``"ddq_<joint>"`` for an arm)."""
+        if name not in self.names:
+            raise InputError(f"no estimate named {name!r}; the estimates are: {', '.join(self.names)}")
+        return self.estimates[:, self.names.index(name)]
 
 
 def estimate(
-    model: str = "fivebar",
+    model: str | Robot = "fivebar",
     filter: str = "ukf",
-    formulation: str = "consistent",
+    formulation: str | None = None,
     *,
     t,
     z,
@@ -135,16 +142,21 @@ def estimate(
 
     Parameters
     ----------
-    model: ``"fivebar"``.
+    model: ``"fivebar"``, or an arm from its URDF (:func:`fastarm.robot.load`): rigid, or
+        elastic with its elasticity table; its defaults are the rule of ``docs/rigid_body.md``
+        (default settings), and ``z``, ``u`` follow its :attr:`~fastarm.robot.Robot.measurement_names`
+        and :attr:`~fastarm.robot.Robot.input_names`.
     filter: one of :data:`FILTERS`.
-    formulation: one of :data:`FORMULATIONS`.
+    formulation: one of :data:`FORMULATIONS` (default ``consistent``); for an arm, its
+        :attr:`~fastarm.robot.Robot.kind` (the default).
     t: (n,) strictly increasing row times in s. (x0, P0) describe the first row's time; the
         first row gets an update only, each later row one predict over its time step (RK4,
         input of the previous row held) and then an update.
     z: (n, 4) measurements ``q_l1, q_l2, dq_l1, dq_l2`` (``encoders``: (n, 6), ``q_l1, q_l2,
         q_m1, q_m2, dq_l1, dq_l2``); NaN marks a missing value (that
         component's update is skipped).
-    u: (n, 2) or (2,) input torques; default the paper's constant (2, 5).
+    u: (n, 2) or (2,) input torques; default the paper's constant (2, 5) (an arm: required,
+        (n, dof) or (dof,)).
     x0: initial state (12 or 8 values); default the paper's x0 (3.6).
     init: ``"paper"`` (x0 as given) or ``"first-measurement"`` (x0 with the measured link
         angles and velocities replaced by the first row's, where present).
@@ -168,7 +180,7 @@ def estimate(
         estimate and standard deviation is then given the whole log, past and future rows;
         ``innovation`` and ``nis`` stay the forward pass's. See docs/estimation.md, smoothing.
     """
-    engine, settings, (t, z, u) = online(
+    engine, settings, (t, z, u), names = online(
         model,
         filter,
         formulation,
@@ -200,9 +212,10 @@ def estimate(
         state_std=out["state_std"],
         innovation=out["innovation"],
         nis=out["nis"],
-        stuck=(out["stuck"][:, None] >> np.arange(out["innovation"].shape[1])) & 1 == 1,
+        stuck=(out["stuck"][:, None] >> np.arange(out["innovation"].shape[1], dtype=np.uint64)) & 1 == 1,
         diagnostics=out["diagnostics"],
         settings=settings,
+        names=names,
     )
 
 
@@ -228,51 +241,88 @@ def online(
     params,
 ):
     """The core's estimator for these settings (as :func:`estimate` takes them), the resolved
-    settings, and the checked ``(t, z, u)``; ``t`` may be None (settings only, for a log fed in
-    batches: check each batch with :func:`check_rows`)."""
-    settings, arrays = _resolve(
-        model, filter, formulation, x0, init, P0, Q, R, Q_period, alpha, beta, kappa, repair, gate, params
-    )
+    settings, the checked ``(t, z, u)`` and the names of the outputs; ``t`` may be None
+    (settings only, for a log fed in batches: check each batch with :func:`check_rows`)."""
+    goal = target(model, formulation)
+    settings, arrays = _resolve(goal, filter, x0, init, P0, Q, R, Q_period, alpha, beta, kappa, repair, gate, params)
     settings["stuck_after"] = None if stuck_after is None else float(stuck_after)
     stuck = None if stuck_after is None else (settings["stuck_after"], STUCK_THRESHOLD)
-    engine = _core.OnlineEstimator(filter, formulation, **arrays, stuck=stuck)
-    rows = None if t is None else check_rows(formulation, t, z, u)
-    return engine, settings, rows
+    engine = _core.OnlineEstimator(filter, goal.formulation, **arrays, stuck=stuck)
+    rows = None if t is None else check_rows(goal, t, z, u)
+    return engine, settings, rows, goal.outputs
 
 
-def check_rows(formulation: str, t, z, u) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(t, z, u)`` checked and converted for ``formulation`` (``u`` None: the paper's input)."""
+@dataclass(frozen=True)
+class Target:
+    """What a filter runs on: the five-bar in a formulation, or an arm's model."""
+
+    formulation: str
+    states: int
+    measurements: int
+    inputs: int
+    outputs: tuple[str, ...]
+    robot: Robot | None = None
+
+    @property
+    def core_robot(self):
+        """The core's robot to build the arm model from, or None for the five-bar."""
+        return None if self.robot is None else self.robot._core
+
+
+def target(model: str | Robot, formulation: str | None) -> Target:
+    """The :class:`Target` of ``model`` (``"fivebar"`` or a :class:`~fastarm.robot.Robot`) in
+    ``formulation`` (None: ``consistent``, or the arm's kind)."""
+    if isinstance(model, Robot):
+        if formulation not in (None, model.kind):
+            raise InputError(f"formulation {formulation!r} for a {model.kind} arm: leave it out or give {model.kind!r}")
+        return Target(
+            model.kind,
+            len(model.state_names),
+            len(model.measurement_names),
+            model.dof,
+            tuple(model.output_names),
+            model,
+        )
+    if model not in ROBOTS:
+        raise InputError(f"unknown model {model!r}; known models: {', '.join(ROBOTS)}, or a fastarm.robot.Robot")
+    formulation = "consistent" if formulation is None else formulation
+    if formulation not in STATES:
+        raise InputError(f"unknown formulation {formulation!r}; choose one of: {', '.join(FORMULATIONS)}")
+    return Target(formulation, STATES[formulation], MEASUREMENTS[formulation], 2, fivebar.QUANTITIES)
+
+
+def check_rows(goal: Target, t, z, u) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(t, z, u)`` checked and converted for ``goal`` (``u`` None: the paper's input, for the
+    five-bar only)."""
     t = _array("t", t, ndim=1)
     if t.size == 0:
         raise InputError("t is empty: at least one row is needed")
-    return t, _array("z", z, shape=(t.size, MEASUREMENTS[formulation])), _inputs(u, t.size)
+    return t, _array("z", z, shape=(t.size, goal.measurements)), _inputs(u, t.size, goal)
 
 
-def _resolve(model, filter, formulation, x0, init, P0, Q, R, Q_period, alpha, beta, kappa, repair, gate, params):
+def _resolve(goal: Target, filter, x0, init, P0, Q, R, Q_period, alpha, beta, kappa, repair, gate, params):
     """The settings of a run with every default resolved, and the checked settings the core's
     ``OnlineEstimator`` and ``tune`` take."""
-    if model not in ROBOTS:
-        raise InputError(f"unknown model {model!r}; known models: {', '.join(ROBOTS)}")
-    n_states = STATES.get(formulation)
-    if n_states is None:
-        raise InputError(f"unknown formulation {formulation!r}; choose one of: {', '.join(FORMULATIONS)}")
+    n_states = goal.states
     default_alpha, default_beta, default_kappa = _core.UNSCENTED_SCALING
     settings: dict[str, Any] = {
         "filter": filter,
-        "formulation": formulation,
+        "formulation": goal.formulation,
         "init": init,
         "alpha": default_alpha if alpha is None else float(alpha),
         "beta": default_beta if beta is None else float(beta),
         "kappa": default_kappa if kappa is None else float(kappa),
         "repair": repair,
         "gate": None if gate is None else float(gate),
-        "parameters": fivebar.parameters(params),
+        "parameters": fivebar.parameters(params) if goal.robot is None else None,
     }
+    if goal.robot is not None:
+        settings["robot"] = goal.robot.name
     arrays = {
         "x0": None if x0 is None else _array("x0", x0, shape=(n_states,)),
         "p0": _covariance("P0", P0, n_states),
         "q": _covariance("Q", Q, n_states),
-        "r": _covariance("R", R, MEASUREMENTS[formulation]),
+        "r": _covariance("R", R, goal.measurements),
         "q_period": None if Q_period is None else float(Q_period),
         "alpha": settings["alpha"],
         "beta": settings["beta"],
@@ -281,6 +331,7 @@ def _resolve(model, filter, formulation, x0, init, P0, Q, R, Q_period, alpha, be
         "initialisation": init,
         "gate": settings["gate"],
         "parameters": settings["parameters"],
+        "robot": goal.core_robot,
     }
     return settings, arrays
 
@@ -299,14 +350,17 @@ def _array(name: str, value, ndim: int | None = None, shape: tuple | None = None
     return array
 
 
-def _inputs(u, n: int) -> np.ndarray:
+def _inputs(u, n: int, goal: Target) -> np.ndarray:
+    k = goal.inputs
     if u is None:
+        if goal.robot is not None:
+            raise InputError(f"u is required for an arm: the applied torques, shape ({n}, {k}) or ({k},)")
         u = fivebar.PAPER["input"]
     array = _array("u", u)
-    if array.shape == (2,):
+    if array.shape == (k,):
         array = np.tile(array, (n, 1))
-    if array.shape != (n, 2):
-        raise InputError(f"u must have shape (2,) or ({n}, 2), found {array.shape}")
+    if array.shape != (n, k):
+        raise InputError(f"u must have shape ({k},) or ({n}, {k}), found {array.shape}")
     if not np.all(np.isfinite(array)):
         row = int(np.argwhere(~np.isfinite(array))[0, 0])
         raise InputError(f"u has a non-finite value at row {row}")

@@ -15,7 +15,7 @@ from .estimation import FILTERS  # noqa: E402
 from .fivebar import FiveBarSimulation  # noqa: E402
 from .io.atomic import atomic_output  # noqa: E402
 
-__all__ = ["plot_fivebar_simulation", "save_figure"]
+__all__ = ["plot_arm_simulation", "plot_fivebar_simulation", "save_figure"]
 
 _LINK_ROWS = (
     ("q_l", "link angle", "rad"),
@@ -474,3 +474,40 @@ def plot_tuning_study(simulation: FiveBarSimulation, runs: dict, tuning, path) -
         f"{b['mean_nis']:.2f} → {a['mean_nis']:.2f} ({a['mean_components']:.0f} if consistent)"
     )
     save_figure(figure, path)
+
+
+def plot_arm_simulation(simulation, path: str | os.PathLike[str], estimate=None) -> None:
+    """An arm's true link angle, velocity, acceleration and (elastic) jerk per joint against
+    time, one column of panels per joint; with ``estimate`` (an
+    :class:`~fastarm.estimation.EstimationResult` of the same log), the estimates over them."""
+    robot = simulation.robot
+    rows = [row for row in _ARM_ROWS if f"true_{row[0]}_{robot.joint_names[0]}" in simulation.columns]
+    figure, axes = plt.subplots(
+        len(rows), robot.dof, figsize=(2.6 * robot.dof + 1, 2.2 * len(rows) + 1), sharex=True, squeeze=False
+    )
+    for r, (family, label, unit) in enumerate(rows):
+        for j, joint in enumerate(robot.joint_names):
+            axis = axes[r, j]
+            axis.plot(simulation.t, simulation.column(f"true_{family}_{joint}"), lw=1.2, label="truth")
+            if estimate is not None:
+                axis.plot(estimate.t, estimate.estimate(f"{family}_{joint}"), lw=0.8, ls="--", label="estimate")
+            axis.grid(alpha=0.3)
+            if r == 0:
+                axis.set_title(joint, fontsize=9)
+            if j == 0:
+                axis.set_ylabel(f"{label} [{unit}]")
+    axes[0, 0].legend(loc="best", fontsize=7)
+    for axis in axes[-1]:
+        axis.set_xlabel("t [s]")
+    what = "truth and estimates" if estimate is not None else "simulated truth"
+    figure.suptitle(f"{robot.name}: {robot.kind} arm, {what}")
+    figure.tight_layout()
+    save_figure(figure, path)
+
+
+_ARM_ROWS = (
+    ("q", "angle", "rad"),
+    ("dq", "velocity", "rad/s"),
+    ("ddq", "acceleration", "rad/s²"),
+    ("dddq", "jerk", "rad/s³"),
+)

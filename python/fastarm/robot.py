@@ -17,6 +17,7 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -24,7 +25,7 @@ import numpy as np
 from . import _core
 from .errors import DataError, InputError
 
-__all__ = ["Robot", "load"]
+__all__ = ["ArmSimulation", "Robot", "load", "simulate"]
 
 Source = str | os.PathLike[str]
 
@@ -136,6 +137,37 @@ class Robot:
     def elasticity(self) -> dict[str, dict[str, float]] | None:
         return self._core.elasticity()
 
+    @property
+    def kind(self) -> str:
+        """``"elastic"`` with an elasticity table, else ``"rigid"``: the arm model the filters
+        and the simulation run on."""
+        return self._core.kind
+
+    @property
+    def state_names(self) -> list[str]:
+        """The arm model's states by joint name: ``q_<joint>``, ``dq_<joint>``, ``d_<joint>``
+        (rigid: the torque disturbance) or ``q_<joint>``, ``q_m_<joint>``, ``dq_<joint>``,
+        ``dq_m_<joint>`` (elastic)."""
+        return self._core.quantities()["states"]
+
+    @property
+    def measurement_names(self) -> list[str]:
+        """The log columns the filters read: ``q_<joint>``, ``dq_<joint>`` (rigid); ``q_``,
+        ``q_m_``, ``dq_``, ``dq_m_``, ``tau_sensor_<joint>`` (elastic). A log may lack any of
+        them (a missing sensor)."""
+        return self._core.quantities()["measurements"]
+
+    @property
+    def input_names(self) -> list[str]:
+        """The applied torques ``tau_<joint>`` (N m, link side), each held until the next row."""
+        return self._core.quantities()["inputs"]
+
+    @property
+    def output_names(self) -> list[str]:
+        """The estimates: ``q_``, ``dq_``, ``ddq_``, ``tau_j_``, ``d_<joint>`` (rigid);
+        ``q_``, ``dq_``, ``ddq_``, ``dddq_``, ``q_m_``, ``dq_m_``, ``tau_j_<joint>`` (elastic)."""
+        return self._core.quantities()["outputs"]
+
     def inverse_dynamics(self, q: object, dq: object, ddq: object) -> np.ndarray:
         """Joint torques ``τ = M(q) q̈ + C(q, q̇) q̇ + g(q)`` (recursive Newton-Euler,
         Featherstone 2008, Table 5.1).
@@ -227,3 +259,108 @@ def load(
         elasticity_file=table_file,
     )
     return Robot(core, file)
+
+
+@dataclass(frozen=True)
+class ArmSimulation:
+    """A simulated log of an arm (:func:`simulate`): named columns of one table.
+
+    Attributes
+    ----------
+    columns : ``t``; the measured columns the sensors give (``q_<joint>``, and for an elastic
+        arm ``q_m_<joint>``; ``dq_``, ``dq_m_``, ``tau_sensor_<joint>`` when asked for); the
+        applied torques ``tau_<joint>``, each held until the next row; the truth ``true_q_``,
+        ``true_dq_``, ``true_ddq_<joint>`` and, elastic, ``true_dddq_``, ``true_q_m_``,
+        ``true_dq_m_<joint>``.
+    table : ``(rows, len(columns))`` values.
+    robot : the arm.
+    """
+
+    columns: tuple[str, ...]
+    table: np.ndarray
+    robot: Robot
+
+    @property
+    def t(self) -> np.ndarray:
+        return self.table[:, 0]
+
+    def column(self, name: str) -> np.ndarray:
+        """The column ``name``."""
+        if name not in self.columns:
+            raise InputError(f"no column {name!r}; the columns are: {', '.join(self.columns)}")
+        return self.table[:, self.columns.index(name)]
+
+    @property
+    def measurements(self) -> np.ndarray:
+        """``(rows, m)`` in the order of :attr:`Robot.measurement_names`, NaN for a sensor the
+        simulation has not."""
+        names = self.robot.measurement_names
+        return np.column_stack([self.column(n) if n in self.columns else np.full(self.t.size, np.nan) for n in names])
+
+    @property
+    def inputs(self) -> np.ndarray:
+        """``(rows, dof)`` applied torques."""
+        return np.column_stack([self.column(name) for name in self.robot.input_names])
+
+
+def simulate(
+    robot: Robot,
+    *,
+    trajectory: str | os.PathLike[str] | tuple[object, object] = "sine",
+    duration: float = 10.0,
+    dt: float = 1e-3,
+    seed: int = 1,
+    bandwidth: float = 5.0,
+    link_bits: int | None = 16,
+    motor_bits: int | None = 16,
+    velocity_std: float | None = None,
+    torque_std: float | None = None,
+) -> ArmSimulation:
+    """Simulate ``robot`` tracking a reference under its built-in controller, sampled every
+    ``dt`` s: the truth and seeded sensors (``docs/rigid_body.md``, simulated logs).
+
+    Parameters
+    ----------
+    trajectory : ``"sine"`` (every joint 0.3 rad at 0.3 Hz about the middle of its limits, or
+        0 without limits, phases staggered by 2π/dof), a CSV file with columns ``t`` and
+        ``q_d_<joint>`` for every joint, or ``(t, q_d)`` arrays (``q_d`` of shape
+        ``(len(t), dof)``); samples are fitted by a quintic spline.
+    duration, dt : the run's length and sample period (s).
+    seed : the sensor noise seed.
+    bandwidth : the controller's bandwidth (Hz): computed torque on a rigid arm, a motor PD
+        with the static feed-forward on an elastic one.
+    link_bits, motor_bits : encoder resolution (bits per turn; None: no such encoder; motor
+        encoders on elastic arms only, on the link side of the gear).
+    velocity_std : link and motor velocity sensors' noise (rad/s); None: no velocity sensors.
+    torque_std : joint-torque sensors' noise (N m, elastic arms); None: none.
+    """
+    reference = None if isinstance(trajectory, str) and trajectory == "sine" else _reference(robot, trajectory)
+    link_counts, motor_counts = (None if bits is None else float(2 ** int(bits)) for bits in (link_bits, motor_bits))
+    columns, table = robot._core.simulate(
+        duration=float(duration),
+        period=float(dt),
+        bandwidth=float(bandwidth),
+        seed=int(seed),
+        link_counts=link_counts,
+        motor_counts=motor_counts if robot.elastic else None,
+        velocity_std=None if velocity_std is None else float(velocity_std),
+        torque_std=None if torque_std is None or not robot.elastic else float(torque_std),
+        reference=reference,
+    )
+    return ArmSimulation(tuple(columns), table, robot)
+
+
+def _reference(robot: Robot, trajectory) -> tuple[np.ndarray, np.ndarray]:
+    """``(t, q_d)`` of a reference file (columns ``t``, ``q_d_<joint>``) or of arrays."""
+    if isinstance(trajectory, tuple):
+        t, q_d = (np.ascontiguousarray(v, dtype=np.float64) for v in trajectory)
+        if t.ndim != 1 or q_d.shape != (t.size, robot.dof):
+            raise InputError(
+                f"the reference (t, q_d) must have shapes (n,) and (n, {robot.dof}), found {t.shape}, {q_d.shape}"
+            )
+        return t, q_d
+    from .io.measurements import read_measurements
+
+    names = [f"q_d_{joint}" for joint in robot.joint_names]
+    log = read_measurements(trajectory, names, (), ())
+    return log.t, np.ascontiguousarray(log.z)

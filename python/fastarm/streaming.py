@@ -23,16 +23,23 @@ import numpy as np
 
 from . import fivebar
 from .errors import DataError, InputError
-from .estimation import STUCK_AFTER, check_rows, online
+from .estimation import STUCK_AFTER, Target, check_rows, online, target
 from .io.atomic import atomic_output, check_folder
-from .io.logs import log_format, output_format, read_log
+from .io.logs import log_columns, log_format, output_format, read_log
 from .io.measurements import Measurements, iter_measurements, write_rows
 from .io.parquet import BATCH_ROWS, ParquetTableWriter, iter_parquet
+from .robot import Robot
 
 __all__ = ["BATCH_ROWS", "OUTPUT_COLUMNS", "estimate_file"]
 
-OUTPUT_COLUMNS = ("t", *(c for name in fivebar.QUANTITIES for c in (name, f"{name}_std")), "nis")
-"""The columns ``fastarm estimate`` writes."""
+
+def output_columns(names: Iterable[str]) -> tuple[str, ...]:
+    """The columns an estimate writes: ``t``, each estimate and its ``<name>_std``, ``nis``."""
+    return ("t", *(c for name in names for c in (name, f"{name}_std")), "nis")
+
+
+OUTPUT_COLUMNS = output_columns(fivebar.QUANTITIES)
+"""The columns ``fastarm estimate`` writes for the five-bar."""
 SEGMENT_ROWS = 8192
 """Rows the smoother records and smooths at a time (the core holds about 5 kB per row of a
 segment while it does: its forward rows, unpacked and packed, and the smoothed estimates)."""
@@ -42,7 +49,7 @@ ENCODER_CHANNELS = ("q_l1", "q_l2", *fivebar.MOTOR_COLUMNS, "dq_l1", "dq_l2")
 def estimate_file(
     source: str | os.PathLike[str],
     output: str | os.PathLike[str],
-    model: str = "fivebar",
+    model: str | Robot = "fivebar",
     filter: str = "ukf",
     formulation: str | None = None,
     *,
@@ -66,14 +73,17 @@ def estimate_file(
     params=None,
 ) -> dict[str, Any]:
     """Estimate from the log ``source`` into ``output`` (``.csv`` or ``.parquet``, the columns of
-    :data:`OUTPUT_COLUMNS`), ``batch_rows`` rows at a time.
+    :data:`OUTPUT_COLUMNS`, or an arm's :func:`output_columns`), ``batch_rows`` rows at a time.
 
     Parameters
     ----------
     source: a Parquet, CSV or bag log, as :func:`fastarm.io.read_log` reads it (``topic``,
-        ``joints``, ``motor_joints`` for a bag).
+        ``joints``, ``motor_joints`` for a bag); for an arm (``model`` a
+        :class:`~fastarm.robot.Robot`), a CSV or Parquet log with the columns of its
+        :attr:`~fastarm.robot.Robot.measurement_names` it has (any may be absent, at least one
+        present) and of its :attr:`~fastarm.robot.Robot.input_names` (all required).
     formulation: default ``encoders`` when the log has the motor encoder columns, else
-        ``consistent``.
+        ``consistent``; an arm's kind for an arm.
     batch_rows: rows per batch; the memory is that of one batch, whatever the log's length.
     smooth: the Rauch-Tung-Striebel smoother back over the whole log, as
         ``fastarm.estimate(..., smooth=True)`` (the same numbers): the forward pass is kept in
@@ -88,10 +98,14 @@ def estimate_file(
         raise InputError(f"batch_rows = {batch_rows!r}: must be a positive integer")
     kind = output_format(output)
     folder = check_folder(output)
-    batches, reordered = _batches(Path(source), batch_rows, topic, joints, motor_joints)
+    if isinstance(model, Robot):
+        batches, reordered = arm_batches(Path(source), batch_rows, model, topic, joints, motor_joints), 0
+    else:
+        batches, reordered = _batches(Path(source), batch_rows, topic, joints, motor_joints)
     first = next(batches)
-    formulation, channels = _formulation(formulation, first)
-    engine, _, _ = online(
+    formulation, channels = _formulation(model, formulation, first)
+    goal = target(model, formulation)
+    engine, _, _, _ = online(
         model,
         filter,
         formulation,
@@ -113,17 +127,17 @@ def estimate_file(
         params,
     )
     episodes = _Episodes(channels)
-    forward = _Forward(engine, formulation, episodes, record=smooth)
+    forward = _Forward(engine, goal, episodes, record=smooth)
     passes = forward.run(_chain(first, batches))
     if smooth:
         with _scratch_folder(output, folder) as scratch:
             smoother = _Smoother(engine, Path(scratch), batch_rows)
             smoother.store(passes)
             smoother.backward()
-            _write(output, kind, smoother.tables())
+            _write(output, kind, output_columns(goal.outputs), smoother.tables())
         output_repairs = smoother.output_repairs
     else:
-        _write(output, kind, (table for table, _ in passes))
+        _write(output, kind, output_columns(goal.outputs), (table for table, _ in passes))
         output_repairs = forward.output_repairs
     return {
         "rows": forward.rows,
@@ -145,12 +159,12 @@ def _scratch_folder(output: str | os.PathLike[str], folder: Path) -> tempfile.Te
         ) from None
 
 
-def _write(output: str | os.PathLike[str], kind: str, tables: Iterable[np.ndarray]) -> None:
-    """Writes the tables, in order, as one CSV or Parquet file (atomically)."""
+def _write(output: str | os.PathLike[str], kind: str, columns: tuple[str, ...], tables: Iterable[np.ndarray]) -> None:
+    """Writes the tables of ``columns``, in order, as one CSV or Parquet file (atomically)."""
     with atomic_output(output, "wb" if kind == "parquet" else "w") as stream:
-        writer = ParquetTableWriter(stream, OUTPUT_COLUMNS) if kind == "parquet" else None
+        writer = ParquetTableWriter(stream, columns) if kind == "parquet" else None
         if writer is None:
-            stream.write(",".join(OUTPUT_COLUMNS) + "\n")
+            stream.write(",".join(columns) + "\n")
         for table in tables:
             if writer is None:
                 write_rows(stream, table)
@@ -161,8 +175,8 @@ def _write(output: str | os.PathLike[str], kind: str, tables: Iterable[np.ndarra
 
 
 def _output_table(t: np.ndarray, outputs: np.ndarray, std: np.ndarray, nis: np.ndarray) -> np.ndarray:
-    """The rows of :data:`OUTPUT_COLUMNS`: t, each output and its standard deviation, NIS."""
-    table = np.empty((t.size, len(OUTPUT_COLUMNS)))
+    """The rows of :func:`output_columns`: t, each output and its standard deviation, NIS."""
+    table = np.empty((t.size, 2 * outputs.shape[1] + 2))
     table[:, 0], table[:, -1] = t, nis
     table[:, 1:-1:2], table[:, 2:-1:2] = outputs, std
     return table
@@ -195,8 +209,8 @@ class _Forward:
     """The forward pass, batch by batch: each batch's output table as it is filtered with (when
     recording, for the smoother) its packed forward rows; the stuck episodes and counters."""
 
-    def __init__(self, engine, formulation: str, episodes: _Episodes, *, record: bool):
-        self.engine, self.formulation, self.episodes, self.record = engine, formulation, episodes, record
+    def __init__(self, engine, goal: Target, episodes: _Episodes, *, record: bool):
+        self.engine, self.goal, self.episodes, self.record = engine, goal, episodes, record
         self.rows = 0
         self.diagnostics: dict[str, Any] = {}
         self.output_repairs: Repairs = (0, 0.0)
@@ -204,7 +218,7 @@ class _Forward:
 
     def run(self, batches: Iterator[Measurements]) -> Iterator[tuple[np.ndarray, np.ndarray | None]]:
         for batch in batches:
-            t, z, u = check_rows(self.formulation, batch.t, _measurements(self.formulation, batch), batch.u)
+            t, z, u = check_rows(self.goal, batch.t, _measurements(self.goal.formulation, batch), batch.u)
             # The recording of a whole batch would hold 1.7 kB per row: drain it every segment.
             step = SEGMENT_ROWS if self.record else t.size
             for start in range(0, t.size, step):
@@ -300,7 +314,24 @@ def _chain(first: Measurements, rest: Iterator[Measurements]) -> Iterator[Measur
     yield from rest
 
 
-def _formulation(formulation: str | None, first: Measurements) -> tuple[str, tuple[str, ...]]:
+def arm_batches(source: Path, batch_rows: int, robot: Robot, topic, joints, motor_joints) -> Iterator[Measurements]:
+    """An arm's log in batches: its measurement columns (any may be absent) and its torques."""
+    if log_format(source) == "bag" or topic is not None or joints is not None or motor_joints is not None:
+        raise InputError(f"{source}: an arm's log is a CSV or Parquet file with its joints' columns (bags: not yet)")
+    measured, inputs = robot.measurement_names, robot.input_names
+    columns = log_columns(source)
+    if columns and not any(name in columns for name in measured):
+        raise DataError(f"{source}: no measurement column of {robot.name}; expected some of {', '.join(measured)}")
+    missing = [name for name in inputs if columns and name not in columns]
+    if missing:
+        raise DataError(f"{source}: missing the applied torque column(s) {', '.join(missing)}")
+    read = iter_parquet if log_format(source) == "parquet" else iter_measurements
+    return read(source, batch_rows, measured, inputs, measured)
+
+
+def _formulation(model, formulation: str | None, first: Measurements) -> tuple[str, tuple[str, ...]]:
+    if isinstance(model, Robot):
+        return target(model, formulation).formulation, tuple(model.measurement_names)
     motors = all(name in first.extra for name in fivebar.MOTOR_COLUMNS)
     formulation = formulation or ("encoders" if motors else "consistent")
     if formulation == "encoders" and not motors:

@@ -18,7 +18,8 @@ from typing import Any
 import numpy as np
 
 from . import _core
-from .estimation import STUCK_AFTER, STUCK_THRESHOLD, _resolve, check_rows
+from .estimation import STUCK_AFTER, STUCK_THRESHOLD, _resolve, check_rows, target
+from .robot import Robot
 
 __all__ = ["STRUCTURES", "TuningResult", "tune"]
 
@@ -61,9 +62,9 @@ class TuningResult:
 
 
 def tune(
-    model: str = "fivebar",
+    model: str | Robot = "fivebar",
     filter: str = "ukf",
-    formulation: str = "consistent",
+    formulation: str | None = None,
     *,
     t,
     z,
@@ -103,13 +104,12 @@ def tune(
         from .errors import InputError
 
         raise InputError(f"unknown structure {structure!r}; choose one of: {', '.join(STRUCTURES)}")
-    settings, arrays = _resolve(
-        model, filter, formulation, x0, init, P0, Q, R, Q_period, alpha, beta, kappa, repair, gate, params
-    )
+    goal = target(model, formulation)
+    settings, arrays = _resolve(goal, filter, x0, init, P0, Q, R, Q_period, alpha, beta, kappa, repair, gate, params)
     out = _core.tune(
         filter,
-        formulation,
-        *check_rows(formulation, t, z, u),
+        goal.formulation,
+        *check_rows(goal, t, z, u),
         **arrays,
         stuck=None if stuck_after is None else (float(stuck_after), STUCK_THRESHOLD),
         structure=structure,

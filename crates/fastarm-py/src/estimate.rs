@@ -19,6 +19,7 @@ use pyo3::types::PyDict;
 
 use crate::convert::{flat, to_matrix};
 use crate::errors::IntoPyResult;
+use crate::robot::PyRobot;
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(filters, m)?)?;
@@ -66,8 +67,9 @@ fn initialisations() -> Vec<&'static str> {
 }
 
 /// One estimator of the registry, built once and fed a log in one piece or in consecutive
-/// batches (a long log in constant memory): `filter` on the five-bar `formulation`; `x0`, `p0`,
-/// `q`, `r` replace the paper's (`None`: keep it), covariances as full matrices.
+/// batches (a long log in constant memory): `filter` on the five-bar `formulation`, or on the
+/// arm model of `robot` (`formulation` then its kind, `rigid` or `elastic`); `x0`, `p0`, `q`,
+/// `r` replace the defaults (`None`: keep them), covariances as full matrices.
 #[pyclass(name = "OnlineEstimator", module = "fastarm._core")]
 struct PyOnlineEstimator {
     inner: Box<dyn OnlineEstimator>,
@@ -78,7 +80,7 @@ impl PyOnlineEstimator {
     #[new]
     #[pyo3(signature = (
         filter, formulation, *, x0=None, p0=None, q=None, r=None, q_period=None, alpha, beta, kappa, repair,
-        initialisation, gate=None, stuck=None, parameters=None
+        initialisation, gate=None, stuck=None, parameters=None, robot=None
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new<'py>(
@@ -98,8 +100,9 @@ impl PyOnlineEstimator {
         gate: Option<f64>,
         stuck: Option<(f64, f64)>,
         parameters: Option<&Bound<'py, PyDict>>,
+        robot: Option<PyRef<'py, PyRobot>>,
     ) -> PyResult<Self> {
-        let model = fivebar_model(py, formulation, parameters)?;
+        let model = estimation_model(py, formulation, parameters, robot.as_deref())?;
         let (x0, p0, q, r) =
             (x0.map(|a| a.as_array().to_vec()), p0.map(|a| flat(&a)), q.map(|a| flat(&a)), r.map(|a| flat(&a)));
         let covariances =
@@ -221,7 +224,7 @@ impl PyOnlineEstimator {
 #[pyfunction]
 #[pyo3(signature = (
     filter, formulation, t, z, u, *, structure, x0=None, p0=None, q=None, r=None, q_period=None, alpha, beta, kappa,
-    repair, initialisation, gate=None, stuck=None, parameters=None, max_evaluations, tolerance
+    repair, initialisation, gate=None, stuck=None, parameters=None, robot=None, max_evaluations, tolerance
 ))]
 #[allow(clippy::too_many_arguments)]
 fn tune<'py>(
@@ -245,10 +248,11 @@ fn tune<'py>(
     gate: Option<f64>,
     stuck: Option<(f64, f64)>,
     parameters: Option<&Bound<'py, PyDict>>,
+    robot: Option<PyRef<'py, PyRobot>>,
     max_evaluations: usize,
     tolerance: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let model = fivebar_model(py, formulation, parameters)?;
+    let model = estimation_model(py, formulation, parameters, robot.as_deref())?;
     let structure = NoiseStructure::by_name(structure).py(py)?;
     let (x0, p0, q, r) =
         (x0.map(|a| a.as_array().to_vec()), p0.map(|a| flat(&a)), q.map(|a| flat(&a)), r.map(|a| flat(&a)));
@@ -297,11 +301,23 @@ fn tune<'py>(
     Ok(result)
 }
 
-fn fivebar_model(
+/// The arm model of `robot` (whose kind `formulation` must name), or the five-bar in
+/// `formulation` with `parameters`.
+fn estimation_model(
     py: Python<'_>,
     formulation: &str,
     parameters: Option<&Bound<'_, PyDict>>,
+    robot: Option<&PyRobot>,
 ) -> PyResult<EstimationModel> {
+    if let Some(robot) = robot {
+        let arm = robot.arm().py(py)?;
+        let kind = arm.kind().name();
+        if formulation != kind {
+            let message = format!("formulation '{formulation}' for a {kind} arm: give '{kind}'");
+            return Err(Error::from(DataError::Input(message))).py(py);
+        }
+        return Ok(EstimationModel::Arm(arm));
+    }
     let p: FiveBarParameters = crate::convert::parameters(py, None, parameters)?;
     let robot = fastarm_core::models::fivebar::FiveBar::new(p).py(py)?;
     EstimationModel::fivebar(formulation, robot).py(py)

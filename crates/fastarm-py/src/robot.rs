@@ -3,11 +3,12 @@
 
 use fastarm_core::Error;
 use fastarm_core::error::DataError;
-use fastarm_core::models::arm::{AnyChain, ElasticJoint, ElasticityTable};
+use fastarm_core::models::arm::{AnyArm, AnyChain, ElasticJoint, ElasticityTable};
 use fastarm_core::rigid_body::DEFAULT_GRAVITY;
 use fastarm_core::rigid_body::urdf::{Options, Robot, parse};
+use fastarm_core::sim::arm_simulation::{ArmReference, ArmSensors, ArmSimulation};
 use nalgebra::Vector3;
-use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -20,7 +21,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
 /// A serial chain read from a URDF, with its joint names, its gravity (default
 /// `[0, 0, −9.81]` m/s²) and, if given, the elasticity of each joint. The dynamics take and return rows: arrays of shape `(n, dof)`.
 #[pyclass(frozen, name = "Robot", module = "fastarm._core")]
-struct PyRobot {
+pub(crate) struct PyRobot {
     chain: AnyChain,
     robot: Robot,
     elasticity: Option<Vec<ElasticJoint>>,
@@ -49,6 +50,11 @@ fn same_rows(py: Python<'_>, arrays: &[(&str, &PyReadonlyArray2<'_, f64>)]) -> P
 }
 
 impl PyRobot {
+    /// The arm model of this robot: elastic with its elasticity table, else rigid.
+    pub(crate) fn arm(&self) -> Result<AnyArm, Error> {
+        AnyArm::new(&self.robot, self.elasticity.as_deref(), self.chain.gravity())
+    }
+
     /// Applies `call(row inputs, row output)` to each row of the arguments; returns `(n, width)`.
     fn per_row<'py>(
         &self,
@@ -155,6 +161,62 @@ impl PyRobot {
             table.set_item(name, entry)?;
         }
         Ok(Some(table))
+    }
+
+    /// `"elastic"` with an elasticity table, else `"rigid"`: the arm model's kind.
+    #[getter]
+    fn kind(&self) -> &'static str {
+        if self.elastic() { "elastic" } else { "rigid" }
+    }
+
+    /// The names, by joint, of the arm model's `states`, `inputs`, `measurements` and
+    /// `outputs`.
+    fn quantities<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let quantities = self.arm().py(py)?.quantities();
+        let result = PyDict::new(py);
+        result.set_item("states", quantities.states)?;
+        result.set_item("inputs", quantities.inputs)?;
+        result.set_item("measurements", quantities.measurements)?;
+        result.set_item("outputs", quantities.outputs)?;
+        Ok(result)
+    }
+
+    /// A simulated log of the arm tracking a reference under its built-in controller
+    /// (`fastarm.sim.arm_simulation`): `(columns, table)`, table `(rows, len(columns))`. The
+    /// reference is the default sine, or `reference = (times, positions)` with positions
+    /// `(len(times), dof)`.
+    #[pyo3(signature = (
+        *, duration, period, bandwidth, seed, link_counts, motor_counts, velocity_std=None, torque_std=None,
+        reference=None
+    ))]
+    #[allow(clippy::too_many_arguments)]
+    fn simulate<'py>(
+        &self,
+        py: Python<'py>,
+        duration: f64,
+        period: f64,
+        bandwidth: f64,
+        seed: u64,
+        link_counts: Option<f64>,
+        motor_counts: Option<f64>,
+        velocity_std: Option<f64>,
+        torque_std: Option<f64>,
+        reference: Option<(PyReadonlyArray1<'py, f64>, PyReadonlyArray2<'py, f64>)>,
+    ) -> PyResult<(Vec<String>, Bound<'py, PyArray2<f64>>)> {
+        let reference = match reference {
+            None => ArmReference::Sine,
+            Some((times, positions)) => {
+                let positions = rows(py, "reference positions", &positions, self.dof())?;
+                ArmReference::Samples { times: times.as_array().to_vec(), positions }
+            }
+        };
+        let sensors = ArmSensors { link_counts, motor_counts, velocity_std, torque_std, seed };
+        let settings = ArmSimulation { reference, duration, period, bandwidth, sensors };
+        let arm = self.arm().py(py)?;
+        let log = py.detach(|| settings.run(&arm)).py(py)?;
+        let width = log.columns.len();
+        let count = log.values.len() / width;
+        Ok((log.columns, PyArray1::from_vec(py, log.values).reshape([count, width])?))
     }
 
     /// `τ = M(q) q̈ + C(q, q̇) q̇ + g(q)` per row, shape `(n, dof)`.

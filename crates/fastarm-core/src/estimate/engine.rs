@@ -68,7 +68,7 @@ pub struct Row<const NU: usize, const NZ: usize> {
     /// The measurement update of this row.
     pub report: UpdateReport<NZ>,
     /// The channels found stuck at this row and not fused, as bits (channel `i` is bit `i`).
-    pub stuck: u32,
+    pub stuck: u64,
 }
 
 /// One filter `F` on one model `M` of `NX` states, `NU` inputs, `NZ` measurements and `NY`
@@ -99,7 +99,7 @@ where
 {
     /// An engine before its first row: `filter` at `(x̂₀, P₀)`.
     pub fn new(model: M, filter: F, initialisation: Initialisation) -> Self {
-        const { assert!(NZ <= 32, "stuck channels are reported as the bits of a u32") };
+        const { assert!(NZ <= 64, "stuck channels are reported as the bits of a u64") };
         Self {
             model,
             initial: filter.clone(),
@@ -408,7 +408,7 @@ pub struct StepSummary {
     /// Components the innovation gate rejected.
     pub rejected: usize,
     /// The channels found stuck and not fused, as bits (channel `i` is bit `i`).
-    pub stuck: u32,
+    pub stuck: u64,
 }
 
 /// Where a smoothed segment goes: per row (row-major) the state estimate, its standard

@@ -23,7 +23,9 @@ use crate::estimate::{
     UnscentedScaling,
 };
 use crate::model::{Model, Outputs};
+use crate::models::arm::{AnyArm, arm_dispatch};
 use crate::models::fivebar::{FiveBar, FiveBarConsistent, FiveBarEncoders, FiveBarPaper};
+use crate::scenarios::arm::ArmDefaults;
 use crate::scenarios::fivebar_paper;
 
 /// Which filter: the names are those of the command line, Python and the C ABI.
@@ -135,7 +137,7 @@ pub type ConsistentSquareRootUnscentedKalmanFilter = SquareRootUnscentedKalmanFi
 pub type ConsistentAdditiveSquareRootUnscentedKalmanFilter = AdditiveSquareRootUnscentedKalmanFilter<8, 4, 17>;
 
 /// A model the filters run on: a robot in one formulation.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 #[non_exhaustive]
 pub enum EstimationModel {
     /// The five-bar's 12-state model as printed in the paper (`fivebar`, `paper`).
@@ -146,9 +148,13 @@ pub enum EstimationModel {
     /// The consistent model measured by link and motor encoders and link velocity sensors
     /// (`fivebar`, `encoders`).
     FiveBarEncoders(FiveBarEncoders),
+    /// An arm from its URDF, rigid or elastic, of 1 to 7 joints (`arm`, [`crate::models::arm::ArmKind`]).
+    Arm(AnyArm),
 }
 
-/// A formulation's entry in the registry.
+/// A formulation's entry in the registry (an arm's sizes are its joint count times
+/// [`crate::models::arm::ArmKind::states_per_joint`] and
+/// [`crate::models::arm::ArmKind::measurements_per_joint`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct Formulation {
     /// The robot it models, e.g. `fivebar`.
@@ -207,11 +213,21 @@ impl EstimationModel {
     }
 
     /// The registry entry of this formulation.
-    pub fn formulation(&self) -> &'static Formulation {
+    pub fn formulation(&self) -> Formulation {
         match self {
-            Self::FiveBarPaper(_) => &FORMULATIONS[0],
-            Self::FiveBarConsistent(_) => &FORMULATIONS[1],
-            Self::FiveBarEncoders(_) => &FORMULATIONS[2],
+            Self::FiveBarPaper(_) => FORMULATIONS[0],
+            Self::FiveBarConsistent(_) => FORMULATIONS[1],
+            Self::FiveBarEncoders(_) => FORMULATIONS[2],
+            Self::Arm(arm) => {
+                let (kind, joints) = (arm.kind(), arm.joint_count());
+                Formulation {
+                    robot: "arm",
+                    name: kind.name(),
+                    states: kind.states_per_joint() * joints,
+                    measurements: kind.measurements_per_joint() * joints,
+                    description: kind.description(),
+                }
+            }
         }
     }
 
@@ -233,6 +249,9 @@ impl EstimationModel {
             Self::FiveBarPaper(model) => of(model, state, input),
             Self::FiveBarConsistent(model) => of(model, state, input),
             Self::FiveBarEncoders(model) => of(model, state, input),
+            Self::Arm(arm) => {
+                arm_dispatch!(arm, model, [N, NX, NZ, NY, S, L, SA] => of::<_, NX, N, NZ>(&**model, state, input))
+            }
         }
     }
 
@@ -256,6 +275,9 @@ impl EstimationModel {
             Self::FiveBarPaper(model) => tuning::tune_model(model, base, &build, structure, log, options),
             Self::FiveBarConsistent(model) => tuning::tune_model(model, base, &build, structure, log, options),
             Self::FiveBarEncoders(model) => tuning::tune_model(model, base, &build, structure, log, options),
+            Self::Arm(arm) => arm_dispatch!(arm, model, [N, NX, NZ, NY, S, L, SA] => {
+                tuning::tune_model::<_, NX, N, NZ>(&**model, base, &build, structure, log, options)
+            }),
         }
     }
 
@@ -265,16 +287,20 @@ impl EstimationModel {
     /// The settings' validation errors ([`FilterSettings`], [`UnscentedScaling`]), naming the
     /// quantity, and wrong array lengths.
     pub fn build(&self, spec: &EstimatorSpec<'_>) -> Result<Box<dyn OnlineEstimator>, Error> {
-        match *self {
+        match self {
             Self::FiveBarPaper(model) => {
-                build_for::<_, 12, 2, 4, 12, 25, 28, 57>(model, fivebar_paper::paper_settings(), spec)
+                build_for::<_, 12, 2, 4, 12, 25, 28, 57>(*model, fivebar_paper::paper_settings(), spec)
             }
             Self::FiveBarConsistent(model) => {
-                build_for::<_, 8, 2, 4, 12, 17, 20, 41>(model, fivebar_paper::consistent_settings(), spec)
+                build_for::<_, 8, 2, 4, 12, 17, 20, 41>(*model, fivebar_paper::consistent_settings(), spec)
             }
             Self::FiveBarEncoders(model) => {
-                build_for::<_, 8, 2, 6, 12, 17, 22, 45>(model, fivebar_paper::encoder_settings(), spec)
+                build_for::<_, 8, 2, 6, 12, 17, 22, 45>(*model, fivebar_paper::encoder_settings(), spec)
             }
+            Self::Arm(arm) => arm_dispatch!(arm, model, [N, NX, NZ, NY, S, L, SA] => {
+                let defaults = model.default_settings();
+                build_for::<_, NX, N, NZ, NY, S, L, SA>((**model).clone(), defaults, spec)
+            }),
         }
     }
 }

@@ -37,7 +37,7 @@ pub struct EstimationRun {
     /// Measurement components used per row; 0 if the update was skipped.
     pub rows_used: Vec<usize>,
     /// Per row, the channels found stuck and not fused, as bits (channel `i` is bit `i`).
-    pub stuck: Vec<u32>,
+    pub stuck: Vec<u64>,
     /// The filter's diagnostics at the end, with the repairs made for the output moments.
     pub diagnostics: Diagnostics,
 }

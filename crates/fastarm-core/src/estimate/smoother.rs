@@ -52,26 +52,27 @@ impl<const NX: usize> Gaussian<NX> {
     /// symmetric (every filter symmetrises it), so its upper triangle holds it exactly.
     pub fn pack(&self, out: &mut [f64]) {
         out[..NX].copy_from_slice(self.state.as_slice());
-        let mut index = NX;
-        for i in 0..NX {
-            for j in i..NX {
-                out[index] = self.covariance[(i, j)];
-                index += 1;
-            }
+        // Row i of the upper triangle is, by symmetry, column i from the diagonal down: one
+        // contiguous slice of the column-major storage. Copying slices also keeps LLVM from
+        // unrolling a triangular loop of element copies, which took it minutes for 28 states.
+        let mut rest = &mut out[NX..];
+        for (i, column) in self.covariance.as_slice().chunks_exact(NX).enumerate() {
+            let (head, tail) = rest.split_at_mut(NX - i);
+            head.copy_from_slice(&column[i..]);
+            rest = tail;
         }
     }
 
     /// The estimate [`Gaussian::pack`] wrote into `values` (exactly [`Gaussian::PACKED`]).
     pub fn unpack(values: &[f64]) -> Self {
         let mut covariance = SMatrix::<f64, NX, NX>::zeros();
-        let mut index = NX;
-        for i in 0..NX {
-            for j in i..NX {
-                covariance[(i, j)] = values[index];
-                covariance[(j, i)] = values[index];
-                index += 1;
-            }
+        let mut rest = &values[NX..];
+        for (i, column) in covariance.as_mut_slice().chunks_exact_mut(NX).enumerate() {
+            let (head, tail) = rest.split_at(NX - i);
+            column[i..].copy_from_slice(head);
+            rest = tail;
         }
+        covariance.fill_upper_triangle_with_lower_triangle();
         Self { state: SVector::from_column_slice(&values[..NX]), covariance }
     }
 }

@@ -127,8 +127,8 @@ impl<const NZ: usize> StuckMonitor<NZ> {
     }
 
     /// Whether each channel is stuck now, as bits (channel `i` is bit `i`).
-    pub fn stuck_mask(&self) -> u32 {
-        self.stuck.iter().enumerate().fold(0, |mask, (i, &s)| mask | (u32::from(s) << i))
+    pub fn stuck_mask(&self) -> u64 {
+        self.stuck.iter().enumerate().fold(0, |mask, (i, &s)| mask | (u64::from(s) << i))
     }
 
     /// Episodes started so far, per channel.

@@ -20,6 +20,9 @@ use crate::scalar::Real;
 /// Parameters: `q` positions (rad or m), `dq` velocities, `tau` joint torques (N m) or forces
 /// (N); returns the accelerations. `Dᵢ > 0` holds for every valid chain (each body has a
 /// positive definite inertia), so the divisions are safe.
+// Never inlined: in dual numbers over many directions (the filters' Jacobians) an inlined
+// pass makes one function too large for LLVM to optimise in reasonable time.
+#[inline(never)]
 pub fn forward_dynamics<T: Real, const N: usize>(
     chain: &Chain<N>,
     q: &SVector<T, N>,

@@ -55,6 +55,9 @@ pub fn gravity_torque<T: Real, const N: usize>(chain: &Chain<N>, q: &SVector<T, 
 
 /// The inward pass of the RNEA ([RBDA Table 5.1]): `τᵢ = Sᵢᵀ fᵢ`, `fᵢ₋₁ += ⁱXᵢ₋₁ᵀ fᵢ`, from
 /// the bodies' net forces `forces`.
+// Never inlined: in dual numbers over many directions (the filters' Jacobians) an inlined
+// pass makes one function too large for LLVM to optimise in reasonable time.
+#[inline(never)]
 fn joint_forces<T: Real, const N: usize>(
     chain: &Chain<N>,
     transforms: &[Transform<T>; N],

@@ -16,6 +16,9 @@ use crate::scalar::Real;
 ///
 /// Parameters: `q` joint positions (rad or m); returns `M` in kg m² (revolute rows and columns),
 /// kg (prismatic) or kg m (mixed).
+// Never inlined: in dual numbers over many directions (the filters' Jacobians) an inlined
+// pass makes one function too large for LLVM to optimise in reasonable time.
+#[inline(never)]
 pub fn mass_matrix<T: Real, const N: usize>(chain: &Chain<N>, q: &SVector<T, N>) -> SMatrix<T, N, N> {
     let transforms = chain.transforms(q);
     let mut composite: [RigidInertia<T>; N] = std::array::from_fn(|i| chain.inertia(i));

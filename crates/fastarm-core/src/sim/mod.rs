@@ -20,6 +20,7 @@ pub fn check_sample_count(what: &str, count: f64) -> Result<usize, Error> {
     }
 }
 
+pub mod arm_simulation;
 pub mod calibration;
 pub mod closed_loop;
 pub mod closed_loop_metrics;

@@ -57,7 +57,7 @@ pub struct Case {
     /// The filter.
     pub filter: FilterKind,
     /// The five-bar formulation, from [`crate::estimate::registry::FORMULATIONS`].
-    pub formulation: &'static Formulation,
+    pub formulation: Formulation,
 }
 
 /// The shared truth of every run: times, inputs, true states and the 12 true quantities.

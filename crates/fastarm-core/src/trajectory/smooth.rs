@@ -63,6 +63,7 @@ pub struct Sine<const N: usize> {
     centre: SVector<f64, N>,
     amplitude: SVector<f64, N>,
     angular_frequency: SVector<f64, N>,
+    phase: SVector<f64, N>,
 }
 
 impl<const N: usize> Sine<N> {
@@ -77,7 +78,13 @@ impl<const N: usize> Sine<N> {
             require(&format!("sine amplitude [{i}] (rad)"), amplitude[i], "", true)?;
             require(&format!("sine frequency [{i}] (Hz)"), frequency[i], ">= 0", frequency[i] >= 0.0)?;
         }
-        Ok(Self { centre, amplitude, angular_frequency: frequency * std::f64::consts::TAU })
+        Ok(Self { centre, amplitude, angular_frequency: frequency * std::f64::consts::TAU, phase: SVector::zeros() })
+    }
+
+    /// The same sines shifted by `phase` (rad) per joint: `q_d = centre + amplitude sin(ωt + φ)`.
+    #[must_use]
+    pub fn with_phases(self, phase: SVector<f64, N>) -> Self {
+        Self { phase, ..self }
     }
 }
 
@@ -87,8 +94,8 @@ impl<const N: usize> SmoothTrajectory<N> for Sine<N> {
         let derivatives = std::array::from_fn(|k| {
             SVector::from_fn(|i, _| {
                 let w = self.angular_frequency[i];
-                let (sin, cos) = (w * time).sin_cos();
-                // q_d⁽ᵏ⁾ = A ωᵏ sin(ωt + kπ/2): sin, cos, −sin, −cos, sin.
+                let (sin, cos) = (w * time + self.phase[i]).sin_cos();
+                // q_d⁽ᵏ⁾ = A ωᵏ sin(ωt + φ + kπ/2): sin, cos, −sin, −cos, sin.
                 let phase = [sin, cos, -sin, -cos, sin][k];
                 let centre = if k == 0 { self.centre[i] } else { 0.0 };
                 centre + self.amplitude[i] * w.powi(k as i32) * phase

@@ -337,8 +337,8 @@ fn quantities_name_the_joints_by_index() {
     assert_eq!(
         outputs,
         [
-            "q_1", "q_2", "dq_1", "dq_2", "ddq_1", "ddq_2", "dddq_1", "dddq_2", "theta_1", "theta_2", "dtheta_1",
-            "dtheta_2", "tau_j_1", "tau_j_2"
+            "q_1", "q_2", "dq_1", "dq_2", "ddq_1", "ddq_2", "dddq_1", "dddq_2", "q_m_1", "q_m_2", "dq_m_1", "dq_m_2",
+            "tau_j_1", "tau_j_2"
         ]
     );
     let disturbed: Vec<usize> = <ElasticArm2 as Model<8, 2, 10>>::DISTURBANCES.iter().map(|d| d.state).collect();
@@ -349,7 +349,8 @@ fn quantities_name_the_joints_by_index() {
         .unwrap();
     let columns = named_columns(&<ElasticArm2 as Model<8, 2, 10>>::MEASUREMENTS, arm.joint_names());
     assert_eq!(columns[0], "q_joint1");
-    assert_eq!(columns[9], "tau_j_joint2");
+    assert_eq!(columns[2], "q_m_joint1");
+    assert_eq!(columns[9], "tau_sensor_joint2");
 }
 
 #[test]

@@ -2,6 +2,7 @@
 //! against the core instead of once per file, and the generic filters instantiated once for
 //! all of them, which keeps the build of `make test` short.
 
+mod arm_estimation;
 mod arm_models;
 mod control_closed_loop;
 mod control_lyapunov;

@@ -7,8 +7,8 @@ use num_dual::Dual;
 
 use super::{
     ElasticJoint, ElasticityTable, JOINT_TORQUE, LINK_ACCELERATION, LINK_DISTURBANCE, LINK_JERK, LINK_POSITION,
-    LINK_VELOCITY, MAX_JOINTS, MOTOR_DISTURBANCE, MOTOR_POSITION, MOTOR_TORQUE, MOTOR_VELOCITY, block, concatenate,
-    disturbances, leading_states, names_of,
+    LINK_VELOCITY, MAX_JOINTS, MOTOR_DISTURBANCE, MOTOR_POSITION, MOTOR_TORQUE, MOTOR_VELOCITY, TORQUE_SENSOR, block,
+    concatenate, disturbances, leading_states, names_of,
 };
 use crate::error::{Error, ModelError};
 use crate::model::{Disturbance, Model, Outputs, Quantity};
@@ -224,7 +224,7 @@ impl<const N: usize, const NX: usize, const NZ: usize, const NY: usize> Model<NX
     const STATES: [Quantity; NX] = concatenate(N, &[&LINK_POSITION, &MOTOR_POSITION, &LINK_VELOCITY, &MOTOR_VELOCITY]);
     const INPUTS: [Quantity; N] = concatenate(N, &[&MOTOR_TORQUE]);
     const MEASUREMENTS: [Quantity; NZ] =
-        concatenate(N, &[&LINK_POSITION, &MOTOR_POSITION, &LINK_VELOCITY, &MOTOR_VELOCITY, &JOINT_TORQUE]);
+        concatenate(N, &[&LINK_POSITION, &MOTOR_POSITION, &LINK_VELOCITY, &MOTOR_VELOCITY, &TORQUE_SENSOR]);
     const MEASURED_STATES: [Option<usize>; NZ] = leading_states(4 * N);
     const DISTURBANCES: &'static [Disturbance] = Self::DISTURBANCE_TABLE.split_at(2 * N).0;
 

@@ -18,6 +18,7 @@
 //! [`named_columns`] turns `q_2` into `q_<name of joint 2>` for the columns a log writes. The
 //! trait is unchanged.
 
+pub mod any_arm;
 pub mod elastic;
 pub mod elasticity;
 pub mod rigid;
@@ -30,6 +31,8 @@ use crate::rigid_body::urdf::{Robot, Transmission};
 use crate::rigid_body::{self, Chain};
 use crate::scalar::Real;
 
+pub use any_arm::{AnyArm, ArmKind, ArmQuantities};
+pub(crate) use any_arm::{arm_case, arm_dispatch};
 pub use elastic::ElasticArm;
 pub use elasticity::{ElasticJoint, ElasticityTable};
 pub use rigid::RigidArm;
@@ -193,9 +196,10 @@ const LINK_POSITION: Family = family!("q", "rad", "link position");
 const LINK_VELOCITY: Family = family!("dq", "rad/s", "link velocity");
 const LINK_ACCELERATION: Family = family!("ddq", "rad/s^2", "link acceleration");
 const LINK_JERK: Family = family!("dddq", "rad/s^3", "link jerk");
-const MOTOR_POSITION: Family = family!("theta", "rad", "motor position reflected to the link side");
-const MOTOR_VELOCITY: Family = family!("dtheta", "rad/s", "motor velocity reflected to the link side");
+const MOTOR_POSITION: Family = family!("q_m", "rad", "motor position reflected to the link side");
+const MOTOR_VELOCITY: Family = family!("dq_m", "rad/s", "motor velocity reflected to the link side");
 const JOINT_TORQUE: Family = family!("tau_j", "N m", "joint torque on the link (spring and damper, or drive)");
+const TORQUE_SENSOR: Family = family!("tau_sensor", "N m", "joint-torque sensor reading (spring and damper)");
 const TORQUE_DISTURBANCE: Family = family!("d", "N m", "torque disturbance on the link (random walk)");
 const MOTOR_TORQUE: Family = family!("tau", "N m", "motor torque reflected to the link side");
 const LINK_DISTURBANCE: Family = family!("w_l", "rad/s^2", "unmodelled torque on the link, per unit inertia");
