@@ -209,7 +209,6 @@ def cli(kind, arguments, fragment, usage=False, output="out.csv", setup=None):
     return Case(kind, "CLI", 2, fragment, cli=make, usage=usage)
 
 
-
 def _urdf(joint=None, inertia='ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"', mass='<mass value="1"/>'):
     """A setup writing ``arm.urdf``, a one-joint arm, with the joint or the inertial replaced."""
     joint = joint or (
@@ -220,6 +219,7 @@ def _urdf(joint=None, inertia='ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz
         f'  <link name="arm"><inertial>{mass}<inertia {inertia}/></inertial></link>\n  {joint}\n</robot>\n'
     )
     return lambda tmp: (tmp / "arm.urdf").write_text(text)
+
 
 def c_abi(kind, call, status, fragment):
     return Case(kind, "C", status, fragment, api=call)

@@ -438,6 +438,52 @@ static void fivebar_bad_calls_return_codes(void) {
     fastarm_fivebar_controller_destroy(c);
 }
 
+/* An arm from its URDF (run from the repository's root, as make test-c does): its sizes and names,
+ * a run at rest under the gravity torque (the estimate stays there), and the bad calls. */
+static void the_arm_estimator_runs_from_a_urdf(void) {
+    FastarmArmEstimatorConfig config;
+    CHECK(fastarm_arm_estimator_default_config(&config) == FASTARM_STATUS_OK);
+    CHECK(strcmp(config.filter, "ekf") == 0 && strcmp(config.initialisation, "first-measurement") == 0);
+    FastarmArmEstimator *e = NULL;
+    CHECK(fastarm_arm_estimator_create(&config, &e) == FASTARM_STATUS_NULL_POINTER && e == NULL);
+    config.urdf_path = "examples/robots/missing.urdf";
+    CHECK(fastarm_arm_estimator_create(&config, &e) == FASTARM_STATUS_INPUT_ERROR);
+    CHECK(strstr(fastarm_last_error_message(), "missing.urdf") != NULL);
+    config.urdf_path = "examples/robots/arm3.urdf";
+    config.elasticity_path = "examples/robots/arm3_elasticity.toml";
+    CHECK(fastarm_arm_estimator_create(&config, &e) == FASTARM_STATUS_OK && e != NULL);
+    FastarmArmDimensions dims;
+    CHECK(fastarm_arm_estimator_dimensions(e, &dims) == FASTARM_STATUS_OK);
+    CHECK(dims.joints == 3 && dims.states == 12 && dims.measurements == 15 && dims.inputs == 3 && dims.outputs == 21);
+    CHECK(strcmp(fastarm_arm_estimator_measurement_name(e, 3), "q_m_waist") == 0);
+    CHECK(strcmp(fastarm_arm_estimator_output_name(e, 11), "dddq_elbow") == 0);
+    CHECK(fastarm_arm_estimator_output_name(e, 21) == NULL && fastarm_arm_estimator_measurement_name(NULL, 0) == NULL);
+    /* At q = 0 (both links horizontal) the arm is held by its gravity torque g(0) (the links' moments
+     * about the pitch axes), which stretches the springs by g / K. */
+    const double gravity[3] = {0.0, -(1.5 * 0.15 + 1.0 * 0.425) * 9.81, -(1.0 * 0.125) * 9.81};
+    const double stiffness[3] = {3000.0, 2000.0, 800.0};
+    double z[15], mean[21], std[21];
+    for (int i = 0; i < 15; ++i) z[i] = NAN;
+    for (int i = 0; i < 3; ++i) {
+        z[i] = 0.0;
+        z[3 + i] = gravity[i] / stiffness[i];
+    }
+    double tau[3];
+    for (int i = 0; i < 3; ++i) tau[i] = gravity[i];
+    for (int k = 0; k < 200; ++k) CHECK(fastarm_arm_estimator_step(e, 0.001 * k, z, 15, tau, 3) == FASTARM_STATUS_OK);
+    FastarmArmStepInfo info;
+    CHECK(fastarm_arm_estimator_read(e, mean, std, 21, &info) == FASTARM_STATUS_OK);
+    CHECK(fabs(info.time - 0.199) < 1e-12 && info.repairs == 0 && info.rows_used == 6);
+    for (int i = 0; i < 21; ++i) CHECK(isfinite(mean[i]) && isfinite(std[i]));
+    for (int i = 6; i < 12; ++i) CHECK(fabs(mean[i]) < 1e-3); /* acceleration and jerk at rest */
+    CHECK(fastarm_arm_estimator_step(e, 0.2, z, 4, tau, 3) == FASTARM_STATUS_WRONG_SIZE);
+    CHECK(fastarm_arm_estimator_read(e, mean, std, 20, &info) == FASTARM_STATUS_WRONG_SIZE);
+    CHECK(fastarm_arm_estimator_step(e, 0.1, z, 15, tau, 3) == FASTARM_STATUS_INPUT_ERROR); /* time going back */
+    CHECK(fastarm_arm_estimator_reset(e) == FASTARM_STATUS_OK);
+    fastarm_arm_estimator_destroy(e);
+    fastarm_arm_estimator_destroy(NULL);
+}
+
 int main(void) {
     the_registry_lists_the_names_a_config_takes();
     every_filter_runs_and_reset_repeats_it();
@@ -446,6 +492,7 @@ int main(void) {
     par2_bad_calls_return_codes_and_leave_the_state_unchanged();
     fivebar_loop_tracks_the_sine_with_every_controller();
     fivebar_bad_calls_return_codes();
+    the_arm_estimator_runs_from_a_urdf();
     printf("%d passed, %d failed\n", checks - failures, failures);
     return failures ? 1 : 0;
 }

@@ -55,6 +55,9 @@ typedef enum {
   FASTARM_STATUS_PANIC = 20,
 } FastarmStatus;
 
+// An arm estimator created by `fastarm_arm_estimator_create` (opaque).
+typedef struct FastarmArmEstimator FastarmArmEstimator;
+
 // A five-bar controller created by `fastarm_fivebar_controller_create` (opaque).
 typedef struct FastarmFiveBarController FastarmFiveBarController;
 
@@ -76,6 +79,83 @@ typedef struct FastarmPar2Plant FastarmPar2Plant;
 // The Table I pick-and-place reference `[C Table I]`, `[docs/par2.md, trajectory]` created by
 // `fastarm_par2_reference_create` (opaque).
 typedef struct FastarmPar2Reference FastarmPar2Reference;
+
+// Settings of an arm estimator. Fill it with `fastarm_arm_estimator_default_config`, set
+// `urdf_path` (and `elasticity_path` for an elastic arm), then change what you need. Names are
+// NUL-terminated strings. Array pointers may be NULL for the default (docs/rigid_body.md,
+// default settings); otherwise they point to `states` values (x0), `states²` values row-major
+// (P0, Q over 1 s) or `measurements²` values (R), the sizes of
+// `fastarm_arm_estimator_dimensions`.
+typedef struct {
+  // Path of the URDF file.
+  const char *urdf_path;
+  // Path of the elasticity table (TOML), or NULL for a rigid arm.
+  const char *elasticity_path;
+  // The chain's tip link, or NULL for the end of the unique chain of movable joints.
+  const char *tip_link;
+  // The filter: `ekf`, `ukf`, `ukf-additive`, `iekf`, `sr-ukf` or `sr-ukf-additive`.
+  const char *filter;
+  // The repair policy: `error`, `jitter`, `clamp` or `nearest`.
+  const char *repair;
+  // Where x0 comes from: `paper` (x0 as given) or `first-measurement`.
+  const char *initialisation;
+  // Unscented spread α (> 0).
+  double alpha;
+  // Unscented β.
+  double beta;
+  // Unscented κ.
+  double kappa;
+  // Innovation gate: χ² threshold per component; 0 disables it.
+  double innovation_gate;
+  // Initial state x0, or NULL.
+  const double *initial_state;
+  // Length of `initial_state`.
+  size_t initial_state_len;
+  // Initial covariance P0 (row-major), or NULL.
+  const double *initial_covariance;
+  // Length of `initial_covariance`.
+  size_t initial_covariance_len;
+  // Process noise density Q (row-major, per second), or NULL.
+  const double *process_noise;
+  // Length of `process_noise`.
+  size_t process_noise_len;
+  // Measurement noise covariance R (row-major), or NULL.
+  const double *measurement_noise;
+  // Length of `measurement_noise`.
+  size_t measurement_noise_len;
+} FastarmArmEstimatorConfig;
+
+// The sizes of an arm estimator.
+typedef struct {
+  // Movable joints of the chain.
+  size_t joints;
+  // States of the filter.
+  size_t states;
+  // Measurements per step (NaN = missing, e.g. a sensor the robot lacks).
+  size_t measurements;
+  // Inputs per step: the applied torques, one per joint.
+  size_t inputs;
+  // Estimated quantities.
+  size_t outputs;
+} FastarmArmDimensions;
+
+// What the last step did, and the diagnostics so far.
+typedef struct {
+  // Time of the last step (s).
+  double time;
+  // Normalised innovation squared of the last update (NaN if skipped).
+  double normalised_innovation_squared;
+  // Measurement components used by the last update.
+  uint32_t rows_used;
+  // Covariance repairs made since creation or reset.
+  uint64_t repairs;
+  // Largest repair correction (Frobenius norm).
+  double largest_correction;
+  // Updates skipped because every measurement was missing or rejected.
+  uint64_t skipped_updates;
+  // Measurement components rejected by the innovation gate since creation or reset.
+  uint64_t rejected_components;
+} FastarmArmStepInfo;
 
 // Settings of a five-bar controller. Fill it with `fastarm_fivebar_controller_default_config`,
 // then change what you need. Names are registry strings (`fastarm_fivebar_controller_name`,
@@ -242,6 +322,82 @@ typedef struct {
 #ifdef __cplusplus
 extern "C" {
 #endif // __cplusplus
+
+// Fills `config` with the defaults: the EKF, jitter repair, the first measurement as x0,
+// α = 0.001, β = 2, κ = 0, no gate, NULL paths and arrays (set `urdf_path` before creating).
+//
+// # Safety
+// `config` is NULL or points to a writable config.
+FastarmStatus fastarm_arm_estimator_default_config(FastarmArmEstimatorConfig *config);
+
+// Reads the URDF (and elasticity table), builds the estimator and writes its handle to `out`.
+// Allocates here; steps do not.
+//
+// # Safety
+// `config` points to a valid config whose non-null strings are NUL-terminated and whose
+// non-null arrays have their stated lengths; `out` is writable.
+FastarmStatus fastarm_arm_estimator_create(const FastarmArmEstimatorConfig *config,
+                                           FastarmArmEstimator **out);
+
+// Writes the estimator's sizes to `out`.
+//
+// # Safety
+// `estimator` is a live handle; `out` is writable.
+FastarmStatus fastarm_arm_estimator_dimensions(FastarmArmEstimator *estimator,
+                                               FastarmArmDimensions *out);
+
+// The name of measurement `index` (e.g. `q_m_elbow`), valid while the handle lives; NULL
+// past the end or for a NULL handle.
+//
+// # Safety
+// `estimator` is NULL or a live handle.
+const char *fastarm_arm_estimator_measurement_name(const FastarmArmEstimator *estimator,
+                                                   size_t index);
+
+// The name of output `index` (e.g. `dddq_elbow`), valid while the handle lives; NULL past the
+// end or for a NULL handle.
+//
+// # Safety
+// `estimator` is NULL or a live handle.
+const char *fastarm_arm_estimator_output_name(const FastarmArmEstimator *estimator, size_t index);
+
+// Processes one measurement row at `time` (s): `measurement` holds the `measurements` values
+// of `fastarm_arm_estimator_dimensions` (NaN = missing), `input` the applied torques acting
+// from `time` until the next step. On failure the estimator is unchanged.
+//
+// # Safety
+// `estimator` is a live handle; `measurement` and `input` point to their stated lengths.
+FastarmStatus fastarm_arm_estimator_step(FastarmArmEstimator *estimator,
+                                         double time,
+                                         const double *measurement,
+                                         size_t measurement_len,
+                                         const double *input,
+                                         size_t input_len);
+
+// Writes the estimate after the last step: `mean` and `standard_deviation` hold the `outputs`
+// values of `fastarm_arm_estimator_dimensions` (named by `fastarm_arm_estimator_output_name`),
+// `info` the step's record and the diagnostics.
+//
+// # Safety
+// `estimator` is a live handle; `mean` and `standard_deviation` point to `len` writable values
+// each; `info` is writable.
+FastarmStatus fastarm_arm_estimator_read(FastarmArmEstimator *estimator,
+                                         double *mean,
+                                         double *standard_deviation,
+                                         size_t len,
+                                         FastarmArmStepInfo *info);
+
+// Returns the estimator to its initial state and covariance, as just created.
+//
+// # Safety
+// `estimator` is a live handle.
+FastarmStatus fastarm_arm_estimator_reset(FastarmArmEstimator *estimator);
+
+// Frees an estimator. NULL is accepted and does nothing.
+//
+// # Safety
+// `estimator` is NULL or a live handle, not used afterwards.
+void fastarm_arm_estimator_destroy(FastarmArmEstimator *estimator);
 
 // The message of the last failed call on this thread (empty if none). The pointer stays
 // valid until the next failed call on the same thread; do not free it.

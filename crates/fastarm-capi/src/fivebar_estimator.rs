@@ -12,12 +12,12 @@ use std::ffi::c_char;
 
 use fastarm_core::error::EstimationError;
 use fastarm_core::estimate::{
-    EstimationModel, EstimatorSpec, FilterKind, Initialisation, InnovationGate, OnlineEstimator, RepairPolicy,
-    UnscentedScaling,
+    EstimationModel, EstimatorSpec, FilterKind, OnlineEstimator, RepairPolicy, UnscentedScaling,
 };
 use fastarm_core::models::fivebar::FiveBar;
 
-use crate::boundary::{Failure, FastarmStatus, array, guard, name, object, optional_slice};
+use crate::boundary::{Failure, FastarmStatus, array, guard, name, object};
+use crate::estimator_spec::{spec, spec_fields};
 use crate::registry::{
     fastarm_filter_name, fastarm_formulation_name, fastarm_initialisation_name, fastarm_repair_name,
 };
@@ -183,31 +183,9 @@ unsafe fn build(config: &FastarmFiveBarEstimatorConfig) -> Result<Box<dyn Online
             ))
             .into());
         }
-        let n = model.formulation().states;
-        let spec = EstimatorSpec {
-            filter: FilterKind::by_name(name("filter", config.filter)?)?,
-            initial_state: optional_slice("initial_state", config.initial_state, config.initial_state_len, n)?,
-            initial_covariance: optional_slice(
-                "initial_covariance",
-                config.initial_covariance,
-                config.initial_covariance_len,
-                n * n,
-            )?,
-            process_noise: optional_slice("process_noise", config.process_noise, config.process_noise_len, n * n)?,
-            // Q over the formulation's period (the paper's 14 ms), scaled with each step.
-            process_noise_period: None,
-            stuck_detection: Some(fastarm_core::estimate::stuck::StuckDetection::DEFAULT),
-            measurement_noise: optional_slice(
-                "measurement_noise",
-                config.measurement_noise,
-                config.measurement_noise_len,
-                FASTARM_FIVEBAR_MEASUREMENTS * FASTARM_FIVEBAR_MEASUREMENTS,
-            )?,
-            scaling: UnscentedScaling { alpha: config.alpha, beta: config.beta, kappa: config.kappa },
-            repair: RepairPolicy::by_name(name("repair", config.repair)?)?,
-            innovation_gate: (config.innovation_gate != 0.0).then(|| InnovationGate::new(config.innovation_gate)),
-            initialisation: Initialisation::by_name(name("initialisation", config.initialisation)?)?,
-        };
+        let fields = spec_fields!(config);
+        // Q over the formulation's period (the paper's 14 ms), scaled with each step.
+        let spec = spec(&fields, model.formulation().states, FASTARM_FIVEBAR_MEASUREMENTS)?;
         Ok(model.build(&spec)?)
     }
 }

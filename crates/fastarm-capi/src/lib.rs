@@ -8,12 +8,15 @@
 // Bad input is an error, never a panic: no unwrap, expect or panic outside tests.
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
+mod arm_estimator;
 mod boundary;
+mod estimator_spec;
 mod fivebar_controller;
 mod fivebar_estimator;
 mod par2_controller;
 mod registry;
 
+pub use arm_estimator::*;
 pub use boundary::{FastarmStatus, fastarm_last_error_message};
 pub use fivebar_controller::*;
 pub use fivebar_estimator::*;

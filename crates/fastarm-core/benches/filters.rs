@@ -6,6 +6,8 @@
 //! product, and whole 714-step runs of the runner (with output moments and stored results), as
 //! `fastarm.estimate` makes them.
 //!
+//! The `arm` group times one filter step of arms from their URDF (`arm_step`).
+//!
 //! Run with `cargo bench -p fastarm-core --bench filters` (add `-- --warm-up-time 1
 //! --measurement-time 3` for a short run); `make bench` runs it with the side-by-side
 //! comparison against FilterPy and dynamax.
@@ -338,4 +340,69 @@ criterion_group! {
     config = configuration();
     targets = par2_control_step
 }
-criterion_main!(fivebar, par2, fivebar_control);
+/// One filter step of an arm from its URDF through the registry (`EstimatorSpec` defaults,
+/// the engine's `step`): the shipped three-joint elastic arm (`examples/robots/arm3`), the
+/// double pendulum and the Panda of the Pinocchio fixtures with one elasticity for every joint
+/// (K = 3000 N m/rad, D = 2 N m s/rad, B = 0.1 kg m²), on 2 s of their simulated logs at 1 kHz
+/// (replayed from the start, estimator reset, when they run out).
+fn arm_step(c: &mut Bench) {
+    use fastarm_core::estimate::Initialisation;
+    use fastarm_core::models::arm::{AnyArm, ElasticityTable};
+    use fastarm_core::rigid_body::urdf::{Options, parse};
+    use fastarm_core::sim::arm_simulation::ArmSimulation;
+
+    let root = format!("{}/../..", env!("CARGO_MANIFEST_DIR"));
+    let read = |path: &str| std::fs::read_to_string(format!("{root}/{path}")).expect("a committed file");
+    let table = "stiffness = 3000.0\ndamping = 2.0\nrotor_inertia = 0.1\n";
+    let arms = [
+        ("arm3", "examples/robots/arm3.urdf", None, Some(read("examples/robots/arm3_elasticity.toml"))),
+        ("pendulum", "tests/fixtures/rigid_body/urdf/double_pendulum.urdf", Some("link2"), None),
+        ("panda", "tests/fixtures/rigid_body/urdf/panda.urdf", Some("panda_hand_tcp"), None),
+    ];
+    for (name, urdf, tip, elasticity) in arms {
+        let options = Options { tip_link: tip.map(str::to_owned), locked: Vec::new() };
+        let robot = parse(&read(urdf), urdf, &options).expect("a committed URDF");
+        let text = elasticity.unwrap_or_else(|| {
+            robot.joints.iter().map(|joint| format!("[{}]\n{table}", joint.name)).collect::<String>()
+        });
+        let joints = ElasticityTable::parse(&text, "bench").and_then(|t| t.joints(&robot)).expect("a valid table");
+        let arm = AnyArm::new(&robot, Some(&joints), nalgebra::Vector3::new(0.0, 0.0, -9.81)).expect("a valid arm");
+        let log = ArmSimulation { duration: 2.0, ..ArmSimulation::default() }.run(&arm).expect("it simulates");
+        let quantities = arm.quantities();
+        let width = log.columns.len();
+        let column = |name: &str| log.columns.iter().position(|c| c == name);
+        let rows: Vec<(f64, Vec<f64>, Vec<f64>)> = log
+            .values
+            .chunks_exact(width)
+            .map(|row| {
+                let z = quantities.measurements.iter().map(|m| column(m).map_or(f64::NAN, |j| row[j])).collect();
+                let u = quantities.inputs.iter().map(|i| row[column(i).expect("an input column")]).collect();
+                (row[0], z, u)
+            })
+            .collect();
+        let model = EstimationModel::Arm(arm);
+        for filter in [FilterKind::ExtendedKalman, FilterKind::AdditiveUnscented] {
+            let spec = EstimatorSpec { filter, initialisation: Initialisation::FirstMeasurement, ..Default::default() };
+            let mut estimator = model.build(&spec).expect("the defaults are valid");
+            let mut k = 0;
+            c.bench_function(&format!("arm_step/{}_{name}_elastic", filter.name()), |b| {
+                b.iter(|| {
+                    if k == rows.len() {
+                        estimator.reset();
+                        k = 0;
+                    }
+                    let (t, z, u) = &rows[k];
+                    k += 1;
+                    black_box(estimator.step(*t, z, u).expect("the simulated log runs"))
+                })
+            });
+        }
+    }
+}
+
+criterion_group! {
+    name = arm;
+    config = configuration();
+    targets = arm_step
+}
+criterion_main!(fivebar, par2, fivebar_control, arm);
