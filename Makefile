@@ -15,7 +15,7 @@ C_LIBS := -lm -lpthread -ldl
 
 setup: $(STAMP)
 
-# The virtual environment, the Rust extension (release build), every Python dependency and
+# The virtual environment, the Rust extension (the `python` profile: release with thin LTO), every Python dependency and
 # the lint tools (the lint extra: ruff, mypy and the stubs mypy needs).
 $(STAMP): $(RUST_SOURCES)
 	$(PYTHON) -m venv $(VENV)

@@ -120,3 +120,28 @@ def test_the_commands_say_what_is_missing(tmp_path):
     assert not (tmp_path / "estimate.csv").exists()
     done = run("estimate", log, "--elasticity", ELASTICITY, "--output", tmp_path / "estimate.csv")
     assert done.returncode == 2 and "go with --robot" in done.stderr
+
+
+def test_a_bag_is_read_by_the_joints_names(tmp_path):
+    from fastarm.io import write_log
+    from test_log_formats import joint_state, write_bag
+
+    rigid = robot.load(URDF)
+    simulation = fastarm.simulate(rigid, duration=0.5, velocity_std=0.01, seed=2)
+    q = np.column_stack([simulation.column(f"q_{j}") for j in JOINTS])
+    dq = np.column_stack([simulation.column(f"dq_{j}") for j in JOINTS])
+    ns = np.round(simulation.t * 1e9).astype(np.int64)
+    names = ["gripper", *reversed(JOINTS)]
+    messages = [
+        joint_state(int(ns[k]), names, (0.0, *q[k, ::-1]), (0.0, *dq[k, ::-1]), (0.0, *simulation.inputs[k, ::-1]))
+        for k in range(ns.size)
+    ]
+    bag = write_bag(tmp_path / "arm_bag", "mcap", messages)
+    from_bag, from_csv, log = tmp_path / "bag.csv", tmp_path / "csv.csv", tmp_path / "log.csv"
+    write_log(log, list(simulation.columns), simulation.table)
+    assert run("estimate", bag, "--robot", URDF, "--output", from_bag).returncode == 0
+    assert run("estimate", log, "--robot", URDF, "--output", from_csv).returncode == 0
+    a, b = (np.loadtxt(path, delimiter=",", skiprows=1) for path in (from_bag, from_csv))
+    np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12)
+    done = run("estimate", bag, "--robot", URDF, "--joints", "waist,shoulder", "--output", tmp_path / "x.csv")
+    assert done.returncode == 2 and "x.csv" not in str(list(tmp_path.iterdir()))

@@ -266,7 +266,8 @@ def _bag_options(parser: argparse.ArgumentParser) -> None:
         "--joints",
         type=lambda text: [name.strip() for name in text.split(",")],
         metavar="NAME,NAME",
-        help="bags only, required: the bag's names of the joints of link 1 and link 2, in this order",
+        help="bags only: the bag's names of the joints of link 1 and link 2, in this order (required for the "
+        "five-bar); with --robot, of the arm's joints, base first (default: the URDF's joint names)",
     )
     parser.add_argument(
         "--motor-joints",
@@ -390,7 +391,7 @@ def _arm_log(args, arm):
     """An arm's whole log (`tune`), its kind, its measurement matrix and column names."""
     from .streaming import arm_batches
 
-    batches = list(arm_batches(args.input, 1 << 62, arm, args.topic, args.joints, args.motor_joints))
+    batches = list(arm_batches(args.input, 1 << 62, arm, args.topic, args.joints, args.motor_joints)[0])
     return batches[0], arm.kind, batches[0].z, tuple(arm.measurement_names)
 
 

@@ -99,7 +99,7 @@ def estimate_file(
     kind = output_format(output)
     folder = check_folder(output)
     if isinstance(model, Robot):
-        batches, reordered = arm_batches(Path(source), batch_rows, model, topic, joints, motor_joints), 0
+        batches, reordered = arm_batches(Path(source), batch_rows, model, topic, joints, motor_joints)
     else:
         batches, reordered = _batches(Path(source), batch_rows, topic, joints, motor_joints)
     first = next(batches)
@@ -314,11 +314,18 @@ def _chain(first: Measurements, rest: Iterator[Measurements]) -> Iterator[Measur
     yield from rest
 
 
-def arm_batches(source: Path, batch_rows: int, robot: Robot, topic, joints, motor_joints) -> Iterator[Measurements]:
-    """An arm's log in batches: its measurement columns (any may be absent) and its torques."""
-    if log_format(source) == "bag" or topic is not None or joints is not None or motor_joints is not None:
-        raise InputError(f"{source}: an arm's log is a CSV or Parquet file with its joints' columns (bags: not yet)")
+def arm_batches(
+    source: Path, batch_rows: int, robot: Robot, topic, joints, motor_joints
+) -> tuple[Iterator[Measurements], int]:
+    """An arm's log in batches (its measurement columns, any may be absent, and its torques)
+    and the number of bag messages put in order; a bag's JointState topic by joint name
+    (``joints``, default the robot's own names, and ``motor_joints`` for motor encoders)."""
     measured, inputs = robot.measurement_names, robot.input_names
+    if log_format(source) == "bag":
+        whole = _arm_bag(source, robot, topic, joints, motor_joints)
+        return _slices(whole, batch_rows), whole.reordered
+    if topic is not None or joints is not None or motor_joints is not None:
+        raise InputError(f"{source}: topic and joints (--topic, --joints, --motor-joints) apply to ROS 2 bags only")
     columns = log_columns(source)
     if columns and not any(name in columns for name in measured):
         raise DataError(f"{source}: no measurement column of {robot.name}; expected some of {', '.join(measured)}")
@@ -326,7 +333,32 @@ def arm_batches(source: Path, batch_rows: int, robot: Robot, topic, joints, moto
     if missing:
         raise DataError(f"{source}: missing the applied torque column(s) {', '.join(missing)}")
     read = iter_parquet if log_format(source) == "parquet" else iter_measurements
-    return read(source, batch_rows, measured, inputs, measured)
+    return read(source, batch_rows, measured, inputs, measured), 0
+
+
+def _arm_bag(source: Path, robot: Robot, topic, joints, motor_joints) -> Measurements:
+    """A bag's JointState topic as an arm's log, ``z`` in the order of its measurements."""
+    from .io.rosbag import DEFAULT_TOPIC, read_joint_states
+
+    names = robot.joint_names
+    if motor_joints is not None and not robot.elastic:
+        raise InputError(f"{source}: motor joints are for an elastic arm (give --elasticity)")
+    positions, velocities = [f"q_{j}" for j in names], [f"dq_{j}" for j in names]
+    log = read_joint_states(
+        source,
+        names if joints is None else joints,
+        DEFAULT_TOPIC if topic is None else topic,
+        (*positions, *velocities),
+        robot.input_names,
+        motor_joints=motor_joints,
+        motor_columns=[f"q_m_{j}" for j in names],
+    )
+    if log.u is None:
+        raise DataError(f"{source}: the JointState messages carry no effort: the applied torques are needed")
+    given = {name: log.z[:, k] for k, name in enumerate((*positions, *velocities))} | log.extra
+    nan = np.full(log.t.size, np.nan)
+    z = np.column_stack([given.get(name, nan) for name in robot.measurement_names])
+    return Measurements(t=log.t, z=z, u=log.u, extra={}, reordered=log.reordered)
 
 
 def _formulation(model, formulation: str | None, first: Measurements) -> tuple[str, tuple[str, ...]]:

@@ -5,7 +5,8 @@
 //! formulations; one step is a time update, a measurement update and the output moments, as
 //! in a real-time loop that reports acceleration and jerk every sample; and every estimator of
 //! the registry through the online engine; the rigid-body algorithms on a 7-joint chain from a
-//! URDF and an EKF step on the 28-state elastic arm built on it.
+//! URDF and an EKF step on the 28-state elastic arm built on it; every registry estimator on an
+//! arm from its URDF, rigid and elastic.
 
 use fastarm_alloc_check::{Allocations, CountingAllocator, count_allocations, is_counting};
 use fastarm_core::estimate::registry::FORMULATIONS;
@@ -325,4 +326,59 @@ fn rigid_body_algorithms_and_an_elastic_arm_ekf_step_do_not_allocate() {
     });
     assert!(std::hint::black_box(checksum).is_finite());
     assert_no_allocation("EKF step on the 28-state elastic Panda", counted);
+}
+
+/// Every estimator of the registry on an arm from its URDF (the shipped three-joint arm, rigid
+/// and elastic), through the online engine behind slices as the C ABI and Python run it, on its
+/// simulated log.
+#[test]
+fn every_registry_estimator_steps_on_an_arm_without_allocating() {
+    use fastarm_core::models::arm::{AnyArm, ElasticityTable};
+    use fastarm_core::rigid_body::DEFAULT_GRAVITY;
+    use fastarm_core::rigid_body::urdf::{Options, parse};
+    use fastarm_core::sim::arm_simulation::ArmSimulation;
+
+    let root = format!("{}/../../examples/robots", env!("CARGO_MANIFEST_DIR"));
+    let read = |file: &str| std::fs::read_to_string(format!("{root}/{file}")).unwrap();
+    let robot = parse(&read("arm3.urdf"), "arm3.urdf", &Options::default()).unwrap();
+    let joints = ElasticityTable::parse(&read("arm3_elasticity.toml"), "arm3_elasticity.toml")
+        .and_then(|table| table.joints(&robot))
+        .unwrap();
+    for elasticity in [None, Some(joints.as_slice())] {
+        let arm = AnyArm::new(&robot, elasticity, nalgebra::Vector3::from(DEFAULT_GRAVITY)).unwrap();
+        let log = ArmSimulation { duration: 1.1, ..ArmSimulation::default() }.run(&arm).unwrap();
+        let quantities = arm.quantities();
+        let width = log.columns.len();
+        let column = |name: &str| log.columns.iter().position(|c| c == name);
+        let rows: Vec<(f64, Vec<f64>, Vec<f64>)> = log
+            .values
+            .chunks_exact(width)
+            .map(|row| {
+                let z = quantities.measurements.iter().map(|m| column(m).map_or(f64::NAN, |j| row[j])).collect();
+                (row[0], z, quantities.inputs.iter().map(|i| row[column(i).unwrap()]).collect())
+            })
+            .collect();
+        let model = EstimationModel::Arm(arm);
+        let (n, m, q) = (quantities.states.len(), quantities.measurements.len(), quantities.outputs.len());
+        let (mut mean, mut std, mut state, mut state_std, mut innovation) =
+            (vec![0.0; q], vec![0.0; q], vec![0.0; n], vec![0.0; n], vec![0.0; m]);
+        for filter in FilterKind::ALL {
+            let spec = EstimatorSpec {
+                filter,
+                initialisation: fastarm_core::estimate::Initialisation::FirstMeasurement,
+                ..EstimatorSpec::default()
+            };
+            let mut estimator = model.build(&spec).unwrap();
+            let counted = allocations_over_steps(|k| {
+                let (t, z, u) = &rows[k];
+                estimator.step(*t, z, u).unwrap();
+                estimator.outputs_to(&mut mean, Some(&mut std)).unwrap();
+                estimator.state_to(&mut state, &mut state_std, None).unwrap();
+                estimator.innovation_to(&mut innovation).unwrap();
+            });
+            assert!(std::hint::black_box(mean[0] + state[0]).is_finite());
+            let kind = model.formulation().name;
+            assert_no_allocation(&format!("{} on arm3 ({kind}), engine", filter.name()), counted);
+        }
+    }
 }

@@ -48,6 +48,7 @@ def read_joint_states(
     measurement_columns: Sequence[str] = MEASUREMENT_COLUMNS,
     input_columns: Sequence[str] = INPUT_COLUMNS,
     motor_joints: Sequence[str] | None = None,
+    motor_columns: Sequence[str] = MOTOR_COLUMNS,
 ) -> Measurements:
     """Read a ``sensor_msgs/msg/JointState`` topic of a ROS 2 bag as a measurement log.
 
@@ -62,7 +63,8 @@ def read_joint_states(
         column of each (five-bar ``q_l1, q_l2, dq_l1, dq_l2``).
     input_columns: the input column of each joint (five-bar ``u1, u2``), filled from effort.
     motor_joints: the names, in the bag, of the joints' motors, if the bag has them: their
-        positions become the columns :data:`fastarm.fivebar.MOTOR_COLUMNS` and their efforts the
+        positions become the columns ``motor_columns`` (five-bar
+        :data:`fastarm.fivebar.MOTOR_COLUMNS`; an arm ``q_m_<joint>``) and their efforts the
         inputs.
 
     Raises :class:`fastarm.DataError`, one line naming the bag, for: a path that is not a
@@ -115,7 +117,7 @@ def read_joint_states(
     for kind, series, names in (
         ("position", links, measurement_columns[:n]),
         ("velocity", list(zip(joints, velocities[:n], strict=True)), measurement_columns[n:]),
-        ("position", motor, MOTOR_COLUMNS[: len(motor)]),
+        ("position", motor, motor_columns[: len(motor)]),
         *((("effort", torque, input_columns),) if effort_complete else ()),
     ):
         for (joint, column), name in zip(series, names, strict=True):
