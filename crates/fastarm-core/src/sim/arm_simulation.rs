@@ -178,6 +178,12 @@ trait SimulatedArm<const N: usize, const NX: usize, const NZ: usize, const NY: u
     fn readings(&self, sensors: &ArmSensors) -> Vec<Reading>;
     /// The truth columns' families and, for each, the first output index.
     const TRUTH: &'static [(&'static str, usize)];
+    /// The chain.
+    fn arm_chain(&self) -> &crate::rigid_body::Chain<N>;
+    /// Joint `joint`'s rotor inertia `B_i` (link side).
+    fn rotor_inertia(&self, joint: usize) -> f64;
+    /// The URDF joint names.
+    fn names(&self) -> &[String];
 }
 
 /// How one family of measurements is read.
@@ -230,6 +236,18 @@ impl<const N: usize, const NX: usize, const NZ: usize, const NY: usize> Simulate
     fn readings(&self, sensors: &ArmSensors) -> Vec<Reading> {
         readings(&[(0, sensors.link_counts.map(Sensor::Encoder)), (N, sensors.velocity_std.map(Sensor::Noisy))])
     }
+
+    fn arm_chain(&self) -> &crate::rigid_body::Chain<N> {
+        self.chain()
+    }
+
+    fn rotor_inertia(&self, joint: usize) -> f64 {
+        self.drives()[joint].rotor_inertia
+    }
+
+    fn names(&self) -> &[String] {
+        self.joint_names()
+    }
 }
 
 impl<const N: usize, const NX: usize, const NZ: usize, const NY: usize> SimulatedArm<N, NX, NZ, NY>
@@ -271,6 +289,18 @@ impl<const N: usize, const NX: usize, const NZ: usize, const NY: usize> Simulate
             (3 * N, velocity),
             (4 * N, sensors.torque_std.map(Sensor::Noisy)),
         ])
+    }
+
+    fn arm_chain(&self) -> &crate::rigid_body::Chain<N> {
+        self.chain()
+    }
+
+    fn rotor_inertia(&self, joint: usize) -> f64 {
+        self.joints()[joint].drive.rotor_inertia
+    }
+
+    fn names(&self) -> &[String] {
+        self.joint_names()
     }
 }
 
@@ -318,7 +348,7 @@ fn simulate<A, const N: usize, const NX: usize, const NZ: usize, const NY: usize
     settings: &ArmSimulation,
 ) -> Result<ArmLog, Error>
 where
-    A: SimulatedArm<N, NX, NZ, NY> + ArmChain<N>,
+    A: SimulatedArm<N, NX, NZ, NY>,
 {
     let chain = arm.arm_chain();
     let middle = |i: usize| chain.joints()[i].limits.map_or(0.0, |l| 0.5 * (l.lower + l.upper));
@@ -390,35 +420,4 @@ where
     let inputs = names.iter().map(|name| format!("tau_{name}"));
     let truth = A::TRUTH.iter().flat_map(|(family, _)| names.iter().map(move |name| format!("true_{family}_{name}")));
     std::iter::once("t".to_owned()).chain(measured).chain(inputs).chain(truth).collect()
-}
-
-/// The chain, drives and names both arm models share.
-trait ArmChain<const N: usize> {
-    fn arm_chain(&self) -> &crate::rigid_body::Chain<N>;
-    fn rotor_inertia(&self, joint: usize) -> f64;
-    fn names(&self) -> &[String];
-}
-
-impl<const N: usize, const NX: usize, const NZ: usize, const NY: usize> ArmChain<N> for RigidArm<N, NX, NZ, NY> {
-    fn arm_chain(&self) -> &crate::rigid_body::Chain<N> {
-        self.chain()
-    }
-    fn rotor_inertia(&self, joint: usize) -> f64 {
-        self.drives()[joint].rotor_inertia
-    }
-    fn names(&self) -> &[String] {
-        self.joint_names()
-    }
-}
-
-impl<const N: usize, const NX: usize, const NZ: usize, const NY: usize> ArmChain<N> for ElasticArm<N, NX, NZ, NY> {
-    fn arm_chain(&self) -> &crate::rigid_body::Chain<N> {
-        self.chain()
-    }
-    fn rotor_inertia(&self, joint: usize) -> f64 {
-        self.joints()[joint].drive.rotor_inertia
-    }
-    fn names(&self) -> &[String] {
-        self.joint_names()
-    }
 }
