@@ -129,6 +129,7 @@ bench: setup
 	cargo bench -p fastarm-core --bench filters -- --warm-up-time 1 --measurement-time 3
 	mkdir -p results
 	$(BIN)/fastarm bench --json results/bench.json
+	$(BIN)/fastarm bench --arm --json results/bench_arm.json
 
 # Fuzzing, with cargo-fuzz (libFuzzer, nightly Rust) for the TOML parameter reader and the C
 # ABI, and atheris for the Python CSV reader (the `fuzz` extra). `make fuzz-smoke` (part of

@@ -42,6 +42,16 @@ def test_the_robot_names_its_model_by_joint(elastic):
     assert "dddq_elbow" in elastic.output_names and "dddq_elbow" not in rigid.output_names
 
 
+def test_the_filters_sub_steps_follow_the_springs(elastic):
+    assert robot.load(URDF).substeps(0.5) == 1
+    one = elastic.substeps(1.0)
+    assert one > 100  # 20 RK4 steps per period of springs ringing at tens of Hz
+    assert elastic.substeps(2.0) in (2 * one - 1, 2 * one)
+    assert elastic.substeps(1e-6) == 1
+    with pytest.raises(fastarm.InputError, match="dt = 0"):
+        elastic.substeps(0.0)
+
+
 def test_the_simulation_quantises_the_encoders_and_repeats_with_its_seed(elastic, simulated):
     count = 2 * np.pi / 2**16
     measured, truth = simulated.column("q_m_shoulder"), simulated.column("true_q_m_shoulder")

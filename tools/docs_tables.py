@@ -368,10 +368,31 @@ def _target_met(nanoseconds: float, target: str) -> str:
     return f"{target} ({verdict})"
 
 
+# The arms' group (`arm_step`, `arm_jacobian`; docs/rigid_body.md).
+ARM_CRITERION = (
+    ("arm_step/ekf_panda_elastic", "EKF step, elastic Panda: 7 joints, 28 states, 3 RK4 sub-steps per 1 ms", "50 µs"),
+    ("arm_step/ukf-additive_panda_elastic", "additive UKF step, elastic Panda, 57 sigma points", "400 µs"),
+    ("arm_step/ekf_pendulum_elastic", "EKF step, elastic double pendulum: 2 joints, 8 states, 1 sub-step", "4 µs"),
+    ("arm_step/ukf-additive_pendulum_elastic", "additive UKF step, elastic double pendulum", ""),
+    ("arm_step/ekf_arm3_elastic", "EKF step, the shipped `arm3`: 3 joints, 12 states", ""),
+    ("arm_step/ukf-additive_arm3_elastic", "additive UKF step, `arm3`", ""),
+    ("arm_jacobian/panda_elastic", "elastic Panda's transition Jacobian, analytic rigid-body derivatives", ""),
+    ("arm_jacobian/panda_elastic_automatic", "the same by dual numbers over the 28 states (before)", ""),
+)
+
+
 def bench_criterion() -> str:
+    return _criterion_table(CRITERION)
+
+
+def bench_arm() -> str:
+    return _criterion_table(ARM_CRITERION)
+
+
+def _criterion_table(entries) -> str:
     folder = RESULTS / "criterion"
     rows, found = [], []
-    for name, what, target in CRITERION:
+    for name, what, target in entries:
         path = folder / name / "estimates.json"
         if path.exists():
             median = json.loads(path.read_text(encoding="utf-8"))["median"]["point_estimate"]
@@ -443,6 +464,21 @@ def bench_python() -> str:
         parts.append(f"Not in this run: {skipped}.")
     parts.append(source("bench.json"))
     return "\n\n".join(parts)
+
+
+def bench_arm_python() -> str:
+    bench = load("bench_arm.json")
+    problem, method = bench["problem"], bench["method"]
+    header = ["implementation", "µs/step (wall)", "µs/step (CPU)", "what it runs"]
+    rows = [[name, number(entry["us_per_step"], 3), number(entry["cpu_us_per_step"], 3), method[name]]
+            for name, entry in bench["results"].items()]
+    caption = (f"{problem['robot']}; {problem['steps']} steps of {number(problem['sample_period'] * 1e3, 3)} ms, "
+               f"{problem['substeps']} RK4 sub-steps each, seed {problem['seed']}; {problem['filter']}. "
+               f"{method['per_step']}, {method['repeats']} repeats.")
+    summary = (f"FilterPy + Pinocchio / fastarm: {number(bench['ratio_peer_to_fastarm'], 3)}×; the largest state "
+               f"deviation of the peer from fastarm, relative to each state's range: "
+               f"{number(bench['agreement'], 2)}.")
+    return "\n\n".join([caption, table(header, rows), summary, source("bench_arm.json")])
 
 
 def montecarlo_timing() -> str:
@@ -715,6 +751,8 @@ TABLES = {
     "sweep-parameter-error": sweep_parameter_error,
     "sweep-admissibility": sweep_admissibility,
     "bench-criterion": bench_criterion,
+    "bench-arm": bench_arm,
+    "bench-arm-python": bench_arm_python,
     "bench-python": bench_python,
     "montecarlo-timing": montecarlo_timing,
     "fivebar-control-benchmark": fivebar_control_benchmark,
@@ -844,7 +882,7 @@ def refresh(results: Path, criterion: Path | None) -> None:
               "fivebar_control/metrics.json": "fivebar_control/metrics.json",
               "identification/metrics.json": "identification/metrics.json",
               "tuning/metrics.json": "tuning/metrics.json",
-              "bench.json": "bench.json", "montecarlo.json": "montecarlo.json",
+              "bench.json": "bench.json", "bench_arm.json": "bench_arm.json", "montecarlo.json": "montecarlo.json",
               "montecarlo_paper.json": "montecarlo_paper.json"}
     for origin, target in copies.items():
         if (results / origin).exists():
@@ -870,7 +908,7 @@ def refresh(results: Path, criterion: Path | None) -> None:
 
     _write_json("par2/trajectory.json", dict(par2.trajectory().report))
     if criterion is not None:
-        for name, _, _ in CRITERION:
+        for name, _, _ in CRITERION + ARM_CRITERION:
             # criterion writes the benchmark `group/function` to the folder `group_function`.
             estimates = criterion / name.replace("/", "_") / "new" / "estimates.json"
             if estimates.exists():

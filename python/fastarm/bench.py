@@ -588,6 +588,12 @@ def add_command(commands) -> None:
         metavar="P,P",
         help="comma-separated peers from filterpy, dynamax, or 'none' (default %(default)s)",
     )
+    parser.add_argument(
+        "--arm",
+        action="store_true",
+        help="instead: fastarm's EKF on the elastic Panda (28 states) against FilterPy's EKF driving the same "
+        "model through Pinocchio (needs pin and filterpy, the bench extra; fastarm.bench_arm)",
+    )
     parser.set_defaults(run=_run_command)
 
 
@@ -596,17 +602,30 @@ def _run_command(args) -> int:
     from .io.atomic import atomic_output, check_folder
 
     check_folder(args.json)
-    peers = [] if args.peers.strip() == "none" else [p.strip() for p in args.peers.split(",") if p.strip()]
-    result = run(
-        repeats=integer_option("repeats", args.repeats),
-        steps=integer_option("steps", args.steps),
-        peers=peers,
-        log=lambda line: print(line, file=sys.stderr, flush=True),
-    )
+    repeats = integer_option("repeats", args.repeats)
+    if args.arm:
+        from . import bench_arm
+
+        for package in ("pin", "filterpy"):
+            try:
+                metadata.version(package)
+            except metadata.PackageNotFoundError:
+                raise InputError(f"fastarm bench --arm needs the package '{package}': pip install '.[bench]'") from None
+        result = bench_arm.run(repeats=repeats)
+        text = bench_arm.summary(result)
+    else:
+        peers = [] if args.peers.strip() == "none" else [p.strip() for p in args.peers.split(",") if p.strip()]
+        result = run(
+            repeats=repeats,
+            steps=integer_option("steps", args.steps),
+            peers=peers,
+            log=lambda line: print(line, file=sys.stderr, flush=True),
+        )
+        text = _table(result)
     with atomic_output(args.json) as stream:
         json.dump(result, stream, indent=2)
         stream.write("\n")
-    print(_table(result))
+    print(text)
     print(f"wrote {args.json}")
     return 0
 

@@ -137,6 +137,12 @@ class Robot:
     def elasticity(self) -> dict[str, dict[str, float]] | None:
         return self._core.elasticity()
 
+    def substeps(self, dt: float) -> int:
+        """The RK4 sub-steps every filter's discrete map takes over a step of ``dt`` seconds: 1
+        for a rigid arm; for an elastic one, enough for 20 steps per period of its fastest
+        spring (``docs/rigid_body.md``, "Sub-steps")."""
+        return self._core.substeps(dt)
+
     @property
     def kind(self) -> str:
         """``"elastic"`` with an elasticity table, else ``"rigid"``: the arm model the filters

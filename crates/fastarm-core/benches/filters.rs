@@ -6,7 +6,8 @@
 //! product, and whole 714-step runs of the runner (with output moments and stored results), as
 //! `fastarm.estimate` makes them.
 //!
-//! The `arm` group times one filter step of arms from their URDF (`arm_step`).
+//! The `arm` group times one filter step of arms from their URDF (`arm_step`) and the elastic
+//! Panda's transition Jacobian, analytic against dual numbers (`arm_jacobian`).
 //!
 //! Run with `cargo bench -p fastarm-core --bench filters` (add `-- --warm-up-time 1
 //! --measurement-time 3` for a short run); `make bench` runs it with the side-by-side
@@ -353,18 +354,22 @@ fn arm_step(c: &mut Bench) {
 
     let root = format!("{}/../..", env!("CARGO_MANIFEST_DIR"));
     let read = |path: &str| std::fs::read_to_string(format!("{root}/{path}")).expect("a committed file");
-    let table = "stiffness = 3000.0\ndamping = 2.0\nrotor_inertia = 0.1\n";
+    // Springs to the scale of each arm: the double pendulum's 0.27 kg links on 5 N m/rad ring
+    // near 20 Hz (one RK4 step per millisecond), the Panda's on 3000 N m/rad near 150 Hz (three).
+    let pendulum = "stiffness = 5.0\ndamping = 0.005\nrotor_inertia = 0.001\n";
+    let panda = "stiffness = 3000.0\ndamping = 2.0\nrotor_inertia = 0.1\n";
     let arms = [
-        ("arm3", "examples/robots/arm3.urdf", None, Some(read("examples/robots/arm3_elasticity.toml"))),
-        ("pendulum", "tests/fixtures/rigid_body/urdf/double_pendulum.urdf", Some("link2"), None),
-        ("panda", "tests/fixtures/rigid_body/urdf/panda.urdf", Some("panda_hand_tcp"), None),
+        ("arm3", "examples/robots/arm3.urdf", None, None),
+        ("pendulum", "tests/fixtures/rigid_body/urdf/double_pendulum.urdf", Some("link2"), Some(pendulum)),
+        ("panda", "tests/fixtures/rigid_body/urdf/panda.urdf", Some("panda_hand_tcp"), Some(panda)),
     ];
-    for (name, urdf, tip, elasticity) in arms {
+    for (name, urdf, tip, table) in arms {
         let options = Options { tip_link: tip.map(str::to_owned), locked: Vec::new() };
         let robot = parse(&read(urdf), urdf, &options).expect("a committed URDF");
-        let text = elasticity.unwrap_or_else(|| {
-            robot.joints.iter().map(|joint| format!("[{}]\n{table}", joint.name)).collect::<String>()
-        });
+        let text = match table {
+            Some(table) => robot.joints.iter().map(|joint| format!("[{}]\n{table}", joint.name)).collect::<String>(),
+            None => read("examples/robots/arm3_elasticity.toml"),
+        };
         let joints = ElasticityTable::parse(&text, "bench").and_then(|t| t.joints(&robot)).expect("a valid table");
         let arm = AnyArm::new(&robot, Some(&joints), nalgebra::Vector3::new(0.0, 0.0, -9.81)).expect("a valid arm");
         let log = ArmSimulation { duration: 2.0, ..ArmSimulation::default() }.run(&arm).expect("it simulates");
@@ -400,9 +405,36 @@ fn arm_step(c: &mut Bench) {
     }
 }
 
+/// The elastic Panda's transition Jacobian (28 states, 3 RK4 sub-steps over 1 ms): the model's
+/// own, with the rigid-body derivatives analytic, against dual numbers over every state.
+fn arm_jacobian(c: &mut Bench) {
+    use fastarm_core::models::arm::{ElasticArm7, ElasticityTable};
+    use fastarm_core::rigid_body::urdf::{Options, parse};
+
+    let path = format!("{}/../../tests/fixtures/rigid_body/urdf/panda.urdf", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).expect("a committed file");
+    let options = Options { tip_link: Some("panda_hand_tcp".to_owned()), locked: Vec::new() };
+    let robot = parse(&text, &path, &options).expect("a committed URDF");
+    let table: String = robot
+        .joints
+        .iter()
+        .map(|joint| format!("[{}]\nstiffness = 3000.0\ndamping = 2.0\nrotor_inertia = 0.1\n", joint.name))
+        .collect();
+    let table = ElasticityTable::parse(&table, "bench").expect("a valid table");
+    let arm = ElasticArm7::from_robot(&robot, &table, nalgebra::Vector3::new(0.0, 0.0, -9.81)).expect("a valid arm");
+    let x = SVector::<f64, 28>::from_fn(|i, _| 0.05 * (i as f64 + 1.0).sin());
+    let u = SVector::<f64, 7>::from_fn(|i, _| (i as f64).cos());
+    c.bench_function("arm_jacobian/panda_elastic", |b| {
+        b.iter(|| black_box(arm.transition_jacobian(black_box(&x), &u, 1e-3)))
+    });
+    c.bench_function("arm_jacobian/panda_elastic_automatic", |b| {
+        b.iter(|| black_box(discrete_jacobian::<_, 28, 28, 7, 35>(&arm, black_box(&x), &u, 1e-3)))
+    });
+}
+
 criterion_group! {
     name = arm;
     config = configuration();
-    targets = arm_step
+    targets = arm_step, arm_jacobian
 }
 criterion_main!(fivebar, par2, fivebar_control, arm);

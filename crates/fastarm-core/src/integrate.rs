@@ -100,6 +100,50 @@ where
     (image.map(|entry| entry.re), transition)
 }
 
+/// The discrete map `F(x)` (RK4 over `dt` in `substeps` equal steps, as [`discrete_step`]) and
+/// its exact Jacobian from a model's own directional derivatives: the tangent `T = ∂x/∂x₀`
+/// rides along every stage, `kₛ = f(xₛ)` returned and `Kₛ = Df(xₛ) Tₛ` written by
+/// `derivative(xₛ, Tₛ, Kₛ)`,
+/// `xₛ₊₁ = x + cₛ h kₛ`, `Tₛ₊₁ = T + cₛ h Kₛ`, so that `A = T` after the last step. For a model
+/// that knows `Df` analytically ([`Model::transition_jacobian`]); equal to
+/// [`discrete_jacobian`] to rounding.
+pub fn tangent_jacobian<const NX: usize>(
+    substeps: usize,
+    x: &SVector<f64, NX>,
+    dt: f64,
+    derivative: impl Fn(&SVector<f64, NX>, &SMatrix<f64, NX, NX>, &mut SMatrix<f64, NX, NX>) -> SVector<f64, NX>,
+) -> (SVector<f64, NX>, SMatrix<f64, NX, NX>) {
+    let substeps = substeps.max(1);
+    let h = dt / substeps as f64;
+    let (mut state, mut tangent) = (*x, SMatrix::<f64, NX, NX>::identity());
+    // In place: the tangents are NX² numbers, and copies of them would cost more than the sums.
+    let (mut stage, mut slope, mut sum) = (tangent, SMatrix::zeros(), SMatrix::<f64, NX, NX>::zeros());
+    for _ in 0..substeps {
+        let k1 = derivative(&state, &tangent, &mut slope);
+        sum.copy_from(&slope);
+        stage.copy_from(&tangent);
+        add_scaled(&mut stage, 0.5 * h, &slope);
+        let k2 = derivative(&(state + k1 * (0.5 * h)), &stage, &mut slope);
+        add_scaled(&mut sum, 2.0, &slope);
+        stage.copy_from(&tangent);
+        add_scaled(&mut stage, 0.5 * h, &slope);
+        let k3 = derivative(&(state + k2 * (0.5 * h)), &stage, &mut slope);
+        add_scaled(&mut sum, 2.0, &slope);
+        stage.copy_from(&tangent);
+        add_scaled(&mut stage, h, &slope);
+        let k4 = derivative(&(state + k3 * h), &stage, &mut slope);
+        sum += &slope;
+        state += (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
+        add_scaled(&mut tangent, h / 6.0, &sum);
+    }
+    (state, tangent)
+}
+
+/// `target += factor · matrix`, in place.
+fn add_scaled<const NX: usize>(target: &mut SMatrix<f64, NX, NX>, factor: f64, matrix: &SMatrix<f64, NX, NX>) {
+    target.zip_apply(matrix, |entry, value| *entry += factor * value);
+}
+
 /// The measurement `h(x)` and its exact Jacobian `H = dh/dx`.
 pub fn measurement_jacobian<M, const NX: usize, const NU: usize, const NZ: usize>(
     model: &M,

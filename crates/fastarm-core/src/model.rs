@@ -4,6 +4,7 @@
 //! its (validated) parameters; algorithms take the model by reference per call and never own it.
 
 use nalgebra::{SMatrix, SVector};
+use num_dual::{DualSVec64, jacobian};
 
 use crate::integrate;
 use crate::scalar::Real;
@@ -93,4 +94,13 @@ pub trait Outputs<const NX: usize, const NU: usize, const NY: usize> {
 
     /// The outputs `y = g(x, u)` for a state and the input acting at that time.
     fn outputs<T: Real>(&self, x: &SVector<T, NX>, u: &SVector<f64, NU>) -> SVector<T, NY>;
+
+    /// The outputs and their exact Jacobian `G = ∂g/∂x` (the EKF's output moments): by
+    /// forward-mode automatic differentiation over all `NX` states, unless a model knows better.
+    fn output_jacobian(&self, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> (SVector<f64, NY>, SMatrix<f64, NY, NX>)
+    where
+        Self: Sized,
+    {
+        jacobian(|x: SVector<DualSVec64<NX>, NX>| self.outputs(&x, u), x)
+    }
 }

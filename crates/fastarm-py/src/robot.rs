@@ -169,6 +169,15 @@ impl PyRobot {
         if self.elastic() { "elastic" } else { "rigid" }
     }
 
+    /// The RK4 sub-steps the filters' discrete map takes over a step of `dt` seconds.
+    fn substeps(&self, py: Python<'_>, dt: f64) -> PyResult<usize> {
+        if !(dt.is_finite() && dt > 0.0) {
+            let message = format!("dt = {dt}: must be a positive number of seconds");
+            return Err(Error::from(DataError::Input(message))).py(py);
+        }
+        Ok(self.arm().py(py)?.substeps(dt))
+    }
+
     /// The names, by joint, of the arm model's `states`, `inputs`, `measurements` and
     /// `outputs`.
     fn quantities<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {

@@ -4,11 +4,11 @@
 //! on the update's MAP cost; Bell & Cathey 1993).
 
 use nalgebra::{SMatrix, SVector};
-use num_dual::{DualSVec64, jacobian};
 
 use crate::error::{Error, EstimationError};
 use crate::estimate::measurement::{
-    Correction, GateMemory, MeasurementMask, UpdateReport, correction, covariance_times_transpose, sensitivity_times,
+    Correction, GateMemory, MeasurementMask, UpdateReport, correction, covariance_times_transpose, product_over,
+    sensitivity_times,
 };
 use crate::estimate::repair::Repair;
 use crate::estimate::settings::{FilterSettings, ValidatedSettings};
@@ -98,9 +98,14 @@ impl<const NX: usize, const NZ: usize> ExtendedKalmanFilter<NX, NZ> {
         diagnostics.innovation_covariance.record(gain.repair);
         let k = gain.gain;
         let state = self.state + k * innovation;
-        // P⁻ − K Cᵀ − C Kᵀ + K S Kᵀ = P⁻ + K (S Kᵀ − Cᵀ) − C Kᵀ: one product with K fewer.
-        let residual = innovation_covariance * k.transpose() - cross.transpose();
-        let covariance = symmetrise(&(self.covariance + k * residual - cross * k.transpose()));
+        // P⁻ − K Cᵀ − C Kᵀ + K S Kᵀ = P⁻ + K (S Kᵀ − Cᵀ) − C Kᵀ: one product with K fewer. The
+        // gain's columns for missing measurements are zero: the products skip them.
+        let used: [bool; NZ] = std::array::from_fn(|l| k.column(l).iter().any(|&entry| entry != 0.0));
+        let k_transposed = k.transpose();
+        let residual = product_over(&innovation_covariance, &k_transposed, &used) - cross.transpose();
+        let covariance = symmetrise(
+            &(self.covariance + product_over(&k, &residual, &used) - product_over(&cross, &k_transposed, &used)),
+        );
         Ok((state, covariance, gain))
     }
 
@@ -262,7 +267,8 @@ impl<const NX: usize, const NU: usize, const NZ: usize> Filter<NX, NU, NZ> for E
     /// # Equations
     /// ```text
     /// ȳ   = g(x̂, u)
-    /// P_y = G P Gᵀ,   G = ∂g/∂x (x̂, u) by forward-mode automatic differentiation
+    /// P_y = G P Gᵀ,   G = ∂g/∂x (x̂, u) ([`Outputs::output_jacobian`]: automatic
+    ///                 differentiation unless the model supplies it)
     /// ```
     fn output_moments<O: Outputs<NX, NU, NY>, const NY: usize>(
         &self,
@@ -270,7 +276,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> Filter<NX, NU, NZ> for E
         input: &SVector<f64, NU>,
     ) -> Result<Moments<NY>, Error> {
         require_finite_vector("input u", input)?;
-        let (mean, sensitivity) = jacobian(|x: SVector<DualSVec64<NX>, NX>| model.outputs(&x, input), &self.state);
+        let (mean, sensitivity) = model.output_jacobian(&self.state, input);
         let cross = covariance_times_transpose(&self.covariance, &sensitivity);
         let covariance = symmetrise(&sensitivity_times(&sensitivity, &cross));
         check_finite_result("EKF output moments", &mean, &covariance)?;

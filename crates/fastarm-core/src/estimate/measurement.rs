@@ -224,14 +224,46 @@ pub(crate) fn covariance_times_transpose<const NX: usize, const NZ: usize>(
     product
 }
 
-/// `H C` for the `C` of [`covariance_times_transpose`], skipping the zeros of `H` likewise.
+/// `H C` for the `C` of [`covariance_times_transpose`], skipping the zeros of `H` likewise:
+/// each row of `H` gathers its non-zeros once (none for a missing row, one for a picked-out
+/// state), summed in the order of the dense product.
 pub(crate) fn sensitivity_times<const NX: usize, const NZ: usize>(
     sensitivity: &SMatrix<f64, NZ, NX>,
     cross: &SMatrix<f64, NX, NZ>,
 ) -> SMatrix<f64, NZ, NZ> {
-    SMatrix::from_fn(|i, j| {
-        (0..NX).filter(|&k| sensitivity[(i, k)] != 0.0).fold(0.0, |sum, k| sum + sensitivity[(i, k)] * cross[(k, j)])
-    })
+    let mut product = SMatrix::<f64, NZ, NZ>::zeros();
+    for i in 0..NZ {
+        let mut terms = [(0, 0.0); NX];
+        let mut count = 0;
+        for (k, &weight) in sensitivity.row(i).iter().enumerate() {
+            if weight != 0.0 {
+                terms[count] = (k, weight);
+                count += 1;
+            }
+        }
+        for j in 0..NZ {
+            product[(i, j)] = terms[..count].iter().fold(0.0, |sum, &(k, weight)| sum + weight * cross[(k, j)]);
+        }
+    }
+    product
+}
+
+/// `A B = Σ_l A[:, l] B[l, :]` over the `l` where `used(l)`: the products with a gain whose
+/// columns for missing (or rejected) measurements are zero, which the sum skips.
+pub(crate) fn product_over<const R: usize, const L: usize, const C: usize>(
+    a: &SMatrix<f64, R, L>,
+    b: &SMatrix<f64, L, C>,
+    used: &[bool; L],
+) -> SMatrix<f64, R, C> {
+    let mut product = SMatrix::<f64, R, C>::zeros();
+    for j in 0..C {
+        let mut column = SVector::<f64, R>::zeros();
+        for l in (0..L).filter(|&l| used[l]) {
+            column.axpy(b[(l, j)], &a.column(l), 1.0);
+        }
+        product.set_column(j, &column);
+    }
+    product
 }
 
 /// The Kalman gain and what is reported with it.

@@ -29,6 +29,7 @@
 //! loaded; [`urdf::Robot::chain`] checks it against `N`, so that a caller holds one chain type
 //! per joint count (e.g. behind an enum) and every call works on stack arrays.
 
+mod derivatives;
 mod forward_dynamics;
 mod inverse_dynamics;
 mod kinematics;
@@ -42,6 +43,8 @@ use crate::error::{Error, ParameterError};
 use crate::scalar::Real;
 use spatial::{RigidInertia, SpatialVector, Subspace, Transform};
 
+pub(crate) use derivatives::inverse_spd;
+pub use derivatives::{DynamicsDerivatives, forward_dynamics_derivatives};
 pub use forward_dynamics::forward_dynamics;
 pub use inverse_dynamics::{gravity_torque, inverse_dynamics};
 pub use kinematics::{forward_kinematics, tip_pose};

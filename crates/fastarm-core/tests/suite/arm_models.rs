@@ -5,7 +5,7 @@
 //!
 //! The measured numbers are printed (`--nocapture`) and quoted in docs/rigid_body.md.
 
-use fastarm_core::integrate::{discrete_step, rk4_step};
+use fastarm_core::integrate::{discrete_jacobian, discrete_step, rk4_step};
 use fastarm_core::model::{Model, Outputs};
 use fastarm_core::models::arm::{
     AnyChain, Drive, ElasticArm, ElasticArm1, ElasticArm2, ElasticArm7, ElasticJoint, ElasticityTable, RigidArm2,
@@ -279,6 +279,66 @@ fn energy_is_conserved_without_damping_and_friction() {
     let drift = (highest - lowest) / start.abs();
     println!("elastic double pendulum, 3 s of RK4 at 0.1 ms: energy {start:.6} J, relative drift {drift:.2e}");
     assert!(drift < 1e-8, "{drift:e}");
+}
+
+/// A model's own transition Jacobian against dual numbers over every state through the RK4 map,
+/// at seeded states: the same map and the same Jacobian to rounding.
+fn transition_jacobian_is_the_dual_number_one<M, const NX: usize, const NU: usize, const NZ: usize>(
+    model: &M,
+    seed: u64,
+    dt: f64,
+) where
+    M: Model<NX, NU, NZ>,
+{
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    for _ in 0..10 {
+        let x = random::<NX>(&mut rng, 1.0);
+        let u = random::<NU>(&mut rng, 5.0);
+        let (state, jacobian) = model.transition_jacobian(&x, &u, dt);
+        let (expected_state, expected) = discrete_jacobian::<M, NX, NX, NU, NZ>(model, &x, &u, dt);
+        let scale = expected.abs().max();
+        assert!((state - expected_state).abs().max() < 1e-13 * expected_state.abs().max().max(1.0), "F(x) at {x}");
+        let error = (jacobian - expected).abs().max() / scale;
+        assert!(error < 1e-12, "{}: ∂F/∂x off by {error:e} of its largest entry at {x}", M::NAME);
+    }
+}
+
+#[test]
+fn the_arms_analytic_transition_jacobians_are_the_dual_number_ones() {
+    let friction = "viscous_friction = 0.2\ncoulomb_friction = 0.5\ncoulomb_velocity = 0.3";
+    let body = format!("stiffness = 3000.0\ndamping = 2.0\nrotor_inertia = 0.1\n{friction}");
+    let robot = panda();
+    let elastic = ElasticArm7::from_robot(&robot, &table_for(&robot, &body), gravity()).unwrap();
+    assert!(elastic.substeps(1e-3) > 1);
+    transition_jacobian_is_the_dual_number_one(&elastic, 41, 1e-3);
+    let pendulum = pendulum();
+    let elastic = ElasticArm2::from_robot(&pendulum, &table_for(&pendulum, &body), gravity()).unwrap();
+    transition_jacobian_is_the_dual_number_one(&elastic, 42, 2e-3);
+    let drive = Drive { rotor_inertia: 0.02, viscous_friction: 0.1, coulomb_friction: 0.3, coulomb_velocity: 0.5 };
+    let chain: Chain<7> = robot.chain::<7>().unwrap().with_gravity(gravity()).unwrap();
+    transition_jacobian_is_the_dual_number_one(&RigidArm7::new(chain, [drive; 7]).unwrap(), 43, 1e-3);
+    let chain: Chain<2> = pendulum.chain().unwrap();
+    transition_jacobian_is_the_dual_number_one(&RigidArmNominal2::new(chain, [Drive::default(); 2]).unwrap(), 44, 1e-2);
+}
+
+#[test]
+fn the_elastic_arms_output_jacobian_is_the_dual_number_one() {
+    let body = "stiffness = 3000.0\ndamping = 2.0\nrotor_inertia = 0.1\nviscous_friction = 0.2\ncoulomb_friction = 0.5\ncoulomb_velocity = 0.3";
+    let robot = panda();
+    let arm = ElasticArm7::from_robot(&robot, &table_for(&robot, body), gravity()).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(45);
+    for _ in 0..10 {
+        let x = random::<28>(&mut rng, 1.0);
+        let u = random::<7>(&mut rng, 5.0);
+        let (outputs, sensitivity) = arm.output_jacobian(&x, &u);
+        let (expected_outputs, expected) = num_dual::jacobian(|x: SVector<DualSVec64<28>, 28>| arm.outputs(&x, &u), &x);
+        assert!((outputs - expected_outputs).abs().max() < 1e-12 * expected_outputs.abs().max(), "outputs at {x}");
+        for (row, quantity) in <ElasticArm7 as Outputs<28, 7, 49>>::OUTPUTS.iter().enumerate() {
+            let scale = expected.row(row).abs().max().max(1.0);
+            let error = (sensitivity.row(row) - expected.row(row)).abs().max() / scale;
+            assert!(error < 1e-11, "∂{}/∂x off by {error:e} of the row's largest entry", quantity.name);
+        }
+    }
 }
 
 #[test]

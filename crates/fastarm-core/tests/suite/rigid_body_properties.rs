@@ -5,7 +5,8 @@
 use fastarm_core::integrate::rk4_step;
 use fastarm_core::rigid_body::urdf::{Options, parse};
 use fastarm_core::rigid_body::{
-    Chain, Pose, forward_dynamics, forward_kinematics, gravity_torque, inverse_dynamics, mass_matrix,
+    Chain, Pose, forward_dynamics, forward_dynamics_derivatives, forward_kinematics, gravity_torque, inverse_dynamics,
+    mass_matrix,
 };
 use nalgebra::{SMatrix, SVector, Vector3};
 use num_dual::{DualSVec64, jacobian};
@@ -134,6 +135,46 @@ fn dual_number_jacobian_of_inverse_dynamics_matches_finite_differences() {
 }
 
 /// Kinetic plus potential energy of the chain, `½ q̇ᵀ M q̇ − Σ mᵢ g · cᵢ`.
+/// The analytic derivatives of the forward dynamics against dual numbers: through the ABA
+/// without armature; with armature, `(M + B)⁻¹` and `−(M + B)⁻¹ ∂ID/∂(q, q̇)` with the RNEA's
+/// derivatives in dual numbers at the returned `q̈`, at seeded states.
+fn analytic_derivatives_match_dual_numbers<const N: usize>(chain: &Chain<N>, seed: u64) {
+    let constant = |v: &SVector<f64, N>| v.map(DualSVec64::from_re);
+    each_state(chain, seed, |chain, [q, dq, tau]| {
+        let derivatives = forward_dynamics_derivatives(chain, &q, &dq, &tau, &SVector::zeros());
+        let (acceleration, by_position) =
+            jacobian(|q| forward_dynamics(chain, &q, &constant(&dq), &constant(&tau)), &q);
+        let (_, by_velocity) = jacobian(|dq| forward_dynamics(chain, &constant(&q), &dq, &constant(&tau)), &dq);
+        let (_, by_torque) = jacobian(|tau| forward_dynamics(chain, &constant(&q), &constant(&dq), &tau), &tau);
+        assert!(close(&derivatives.acceleration, &acceleration, 1e-11), "q̈ at {q}");
+        assert!(close(&derivatives.by_position, &by_position, 1e-10), "∂q̈/∂q at {q}");
+        assert!(close(&derivatives.by_velocity, &by_velocity, 1e-10), "∂q̈/∂q̇ at {q}");
+        assert!(close(&derivatives.by_torque, &by_torque, 1e-10), "∂q̈/∂τ at {q}");
+    });
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let armature = random::<N>(&mut rng, 1.0).abs();
+    each_state(chain, seed, |chain, [q, dq, tau]| {
+        let derivatives = forward_dynamics_derivatives(chain, &q, &dq, &tau, &armature);
+        let ddq = derivatives.acceleration;
+        let inertia = mass_matrix(chain, &q) + SMatrix::from_diagonal(&armature);
+        assert!(close(&(inertia * derivatives.by_torque), &SMatrix::identity(), 1e-12), "(M + B)⁻¹ at {q}");
+        let balance = inverse_dynamics(chain, &q, &dq, &ddq) + armature.component_mul(&ddq);
+        assert!(close(&balance, &tau, 1e-11), "ID(q̈) + B q̈ = {balance} ≠ τ = {tau}");
+        let (_, by_q) = jacobian(|q| inverse_dynamics(chain, &q, &constant(&dq), &constant(&ddq)), &q);
+        let (_, by_dq) = jacobian(|dq| inverse_dynamics(chain, &constant(&q), &dq, &constant(&ddq)), &dq);
+        assert!(close(&derivatives.by_position, &-(inertia.cholesky().unwrap().solve(&by_q)), 1e-10), "∂q̈/∂q at {q}");
+        assert!(close(&derivatives.by_velocity, &-(inertia.cholesky().unwrap().solve(&by_dq)), 1e-10), "∂q̈/∂q̇");
+    });
+}
+
+#[test]
+fn analytic_dynamics_derivatives_match_dual_numbers() {
+    analytic_derivatives_match_dual_numbers(&ur5(), 21);
+    analytic_derivatives_match_dual_numbers(&panda(), 22);
+    analytic_derivatives_match_dual_numbers(&pendulum(), 23);
+    analytic_derivatives_match_dual_numbers(&prismatic_arm(), 24);
+}
+
 fn energy<const N: usize>(chain: &Chain<N>, q: &SVector<f64, N>, dq: &SVector<f64, N>) -> f64 {
     let kinetic = 0.5 * (dq.transpose() * mass_matrix(chain, q) * dq)[0];
     let poses = forward_kinematics(chain, q);

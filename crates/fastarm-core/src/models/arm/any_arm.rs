@@ -200,6 +200,12 @@ impl AnyArm {
         arm_dispatch!(self, _model, [N, NX, NZ, NY, S, L, SA] => N)
     }
 
+    /// The RK4 sub-steps every filter's discrete map takes over a step of `dt` seconds
+    /// ([`crate::Model::substeps`]: 1 for a rigid arm, enough for the springs of an elastic one).
+    pub fn substeps(&self, dt: f64) -> usize {
+        arm_dispatch!(self, model, [N, NX, NZ, NY, S, L, SA] => crate::Model::substeps(&**model, dt))
+    }
+
     /// The URDF joint names, base first.
     pub fn joint_names(&self) -> &[String] {
         arm_dispatch!(self, model, [N, NX, NZ, NY, S, L, SA] => model.joint_names())

@@ -2,8 +2,8 @@
 //! elastic joint robots", ASME J. Dyn. Sys. Meas. Control 109(4):310-319, 1987),
 //! `[docs/rigid_body.md, arm models]`.
 
-use nalgebra::{DMatrix, SVector, Vector3};
-use num_dual::Dual;
+use nalgebra::{DMatrix, SMatrix, SVector, Vector3};
+use num_dual::{Dual, Dual64};
 
 use super::{
     ElasticJoint, ElasticityTable, JOINT_TORQUE, LINK_ACCELERATION, LINK_DISTURBANCE, LINK_JERK, LINK_POSITION,
@@ -11,9 +11,10 @@ use super::{
     concatenate, disturbances, leading_states, names_of,
 };
 use crate::error::{Error, ModelError};
+use crate::integrate;
 use crate::model::{Disturbance, Model, Outputs, Quantity};
 use crate::rigid_body::urdf::Robot;
-use crate::rigid_body::{Chain, forward_dynamics, forward_kinematics, mass_matrix};
+use crate::rigid_body::{Chain, forward_dynamics, forward_dynamics_derivatives, forward_kinematics, mass_matrix};
 use crate::scalar::Real;
 
 /// RK4 sub-steps per period of the arm's highest frequency ([`ElasticArm::max_step`]).
@@ -147,6 +148,47 @@ impl<const N: usize, const NX: usize, const NZ: usize, const NY: usize> ElasticA
         forward_dynamics(&self.chain, &q, &dq, &tau).map(|a| a.eps)
     }
 
+    /// `f(x)`, writing `Df(x) T` to `derivative`: the dynamics and their derivative along the
+    /// columns of `tangent`, the
+    /// rigid-body part by [`forward_dynamics_derivatives`] and the springs, dampers and rotors
+    /// written out: with `∂τ_J = K (T_θ − T_q) + D (T_θ̇ − T_q̇)` (`T_q` the tangent's `q` rows),
+    /// `∂q̈ = ∂FD/∂q T_q + ∂FD/∂q̇ T_q̇ + M⁻¹ ∂τ_J` and `∂θ̈ = −B⁻¹ (∂τ_J + b' T_θ̇)`, `b'` the
+    /// friction's slope.
+    fn derivative_along(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, N>,
+        tangent: &SMatrix<f64, NX, NX>,
+        derivative: &mut SMatrix<f64, NX, NX>,
+    ) -> SVector<f64, NX> {
+        let torque = self.joint_torque(x);
+        let links =
+            forward_dynamics_derivatives(&self.chain, &block(x, 0), &block(x, 2 * N), &torque, &SVector::zeros());
+        let rows = |family: usize| tangent.fixed_rows::<N>(family * N);
+        let torque_rate = SMatrix::<f64, N, NX>::from_fn(|i, j| {
+            let joint = &self.joints[i];
+            joint.stiffness * (tangent[(N + i, j)] - tangent[(i, j)])
+                + joint.damping * (tangent[(3 * N + i, j)] - tangent[(2 * N + i, j)])
+        });
+        let link = links.by_position * rows(0) + links.by_velocity * rows(2) + links.by_torque * torque_rate;
+        let motor = SMatrix::<f64, N, NX>::from_fn(|i, j| {
+            let drive = &self.joints[i].drive;
+            -(torque_rate[(i, j)] + drive.friction_slope(x[3 * N + i]) * tangent[(3 * N + i, j)]) / drive.rotor_inertia
+        });
+        derivative.fixed_rows_mut::<N>(0).copy_from(&rows(2));
+        derivative.fixed_rows_mut::<N>(N).copy_from(&rows(3));
+        derivative.fixed_rows_mut::<N>(2 * N).copy_from(&link);
+        derivative.fixed_rows_mut::<N>(3 * N).copy_from(&motor);
+        SVector::from_fn(|i, _| match i / N {
+            0 | 1 => x[2 * N + i],
+            2 => links.acceleration[i - 2 * N],
+            _ => {
+                let drive = &self.joints[i - 3 * N].drive;
+                (u[i - 3 * N] - torque[i - 3 * N] - drive.friction(x[i])) / drive.rotor_inertia
+            }
+        })
+    }
+
     /// Total energy: link kinetic `½ q̇ᵀ M(q) q̇`, rotor kinetic `½ θ̇ᵀ B θ̇`, spring
     /// `½ (θ − q)ᵀ K (θ − q)` and gravity potential `−Σ mᵢ gᵀ pᵢ` (`pᵢ` body `i`'s centre of
     /// mass in the base frame). Conserved without damping, friction and input.
@@ -233,6 +275,20 @@ impl<const N: usize, const NX: usize, const NZ: usize, const NY: usize> Model<NX
         ElasticArm::substeps(self, dt)
     }
 
+    /// The RK4 map's exact Jacobian with the rigid-body derivatives analytic
+    /// ([`ElasticArm::derivative_along`], [`integrate::tangent_jacobian`]), not in dual numbers
+    /// over all `4N` states.
+    fn transition_jacobian(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, N>,
+        dt: f64,
+    ) -> (SVector<f64, NX>, SMatrix<f64, NX, NX>) {
+        integrate::tangent_jacobian(self.substeps(dt), x, dt, |x, tangent, derivative| {
+            self.derivative_along(x, u, tangent, derivative)
+        })
+    }
+
     fn dynamics<T: Real>(&self, x: &SVector<T, NX>, u: &SVector<f64, N>) -> SVector<T, NX> {
         let (_, link, motor) = self.accelerations(x, u);
         SVector::from_fn(|i, _| match i / N {
@@ -278,5 +334,68 @@ impl<const N: usize, const NX: usize, const NZ: usize, const NY: usize> Outputs<
             5 => x[i - 2 * N],
             _ => torque[i - 6 * N],
         })
+    }
+
+    /// The outputs and their exact Jacobian without nested dual numbers. With `f(x)` the
+    /// dynamics and `g = ∂q̈/∂x` (the link rows of `Df`), the jerk is `q⃛ = g f`, so
+    /// `∂q⃛/∂x = ġ + g Df` by the symmetry of second derivatives, where `ġ` is the rate of `g`
+    /// along the flow: one pass of [`forward_dynamics_derivatives`] in a dual number seeded with
+    /// `(q̇, q̈, τ̇_J)` gives `ġ` and `q⃛` together.
+    fn output_jacobian(&self, x: &SVector<f64, NX>, u: &SVector<f64, N>) -> (SVector<f64, NY>, SMatrix<f64, NY, NX>) {
+        let mut flow = SMatrix::<f64, NX, NX>::zeros();
+        let rate = self.derivative_along(x, u, &SMatrix::identity(), &mut flow);
+        let torque = self.joint_torque(x);
+        let torque_rate = self.joint_torque(&rate);
+        let seeded = |value: &SVector<f64, N>, direction: &SVector<f64, N>| {
+            SVector::<Dual64, N>::from_fn(|i, _| Dual64::new(value[i], direction[i]))
+        };
+        let (q, dq, ddq): (SVector<f64, N>, SVector<f64, N>, SVector<f64, N>) =
+            (block(x, 0), block(x, 2 * N), block(&rate, 2 * N));
+        let links = forward_dynamics_derivatives(
+            &self.chain,
+            &seeded(&q, &dq),
+            &seeded(&dq, &ddq),
+            &seeded(&torque, &torque_rate),
+            &SVector::zeros(),
+        );
+        let moving = SMatrix::<f64, N, NX>::from_fn(|i, j| {
+            let (block, k) = (j / N, j % N);
+            let joint = &self.joints[k];
+            let inverse = links.by_torque[(i, k)].eps;
+            match block {
+                0 => links.by_position[(i, k)].eps - inverse * joint.stiffness,
+                1 => inverse * joint.stiffness,
+                2 => links.by_velocity[(i, k)].eps - inverse * joint.damping,
+                _ => inverse * joint.damping,
+            }
+        });
+        let jerk_rows = moving + flow.fixed_rows::<N>(2 * N) * flow;
+        let mut sensitivity = SMatrix::<f64, NY, NX>::zeros();
+        for i in 0..N {
+            let joint = &self.joints[i];
+            sensitivity[(i, i)] = 1.0;
+            sensitivity[(N + i, 2 * N + i)] = 1.0;
+            sensitivity[(4 * N + i, N + i)] = 1.0;
+            sensitivity[(5 * N + i, 3 * N + i)] = 1.0;
+            for (column, value) in [(i, -joint.stiffness), (N + i, joint.stiffness)] {
+                sensitivity[(6 * N + i, column)] = value;
+            }
+            for (column, value) in [(2 * N + i, -joint.damping), (3 * N + i, joint.damping)] {
+                sensitivity[(6 * N + i, column)] = value;
+            }
+        }
+        sensitivity.fixed_rows_mut::<N>(2 * N).copy_from(&flow.fixed_rows::<N>(2 * N));
+        sensitivity.fixed_rows_mut::<N>(3 * N).copy_from(&jerk_rows);
+        let jerk = links.acceleration.map(|a| a.eps);
+        let outputs = SVector::from_fn(|i, _| match i / N {
+            0 => x[i],
+            1 => x[N + i],
+            2 => rate[i],
+            3 => jerk[i - 3 * N],
+            4 => x[i - 3 * N],
+            5 => x[i - 2 * N],
+            _ => torque[i - 6 * N],
+        });
+        (outputs, sensitivity)
     }
 }

@@ -130,6 +130,14 @@ impl Drive {
         velocity * self.viscous_friction + smooth_sign(velocity / self.coulomb_velocity) * self.coulomb_friction
     }
 
+    /// `d friction / d v = b + f_c sech²(v / v_c) / v_c` (zero Coulomb part beyond
+    /// `|v / v_c| = 20`, as [`Drive::friction`]'s sign is constant there).
+    pub fn friction_slope(&self, velocity: f64) -> f64 {
+        let s = velocity / self.coulomb_velocity;
+        let coulomb = if s.abs() > 20.0 { 0.0 } else { 1.0 - s.tanh().powi(2) };
+        self.viscous_friction + coulomb * self.coulomb_friction / self.coulomb_velocity
+    }
+
     /// Finite values, `B ≥ 0` (`> 0` when `rotor_required`), frictions `≥ 0`, `v_c > 0`.
     pub(crate) fn validate(&self, joint: &str, rotor_required: bool) -> Result<(), Error> {
         let checks = [
@@ -252,43 +260,10 @@ fn block<T: Real, const N: usize, const NX: usize>(x: &SVector<T, NX>, offset: u
     SVector::from_fn(|i, _| x[offset + i])
 }
 
-/// Solves `A y = b` for a symmetric positive definite `A` by `LDLᵀ` (no square root, so that
-/// dual numbers pass through cheaply). The pivots of a mass matrix plus a non-negative
-/// armature are positive for every valid chain, so the divisions are safe.
+/// Solves `A y = b` for a symmetric positive definite `A` (`LDLᵀ`, [`rigid_body::inverse_spd`];
+/// NaN if `A` is not positive definite).
 fn solve_spd<T: Real, const N: usize>(a: &SMatrix<T, N, N>, b: &SVector<T, N>) -> SVector<T, N> {
-    let mut l = SMatrix::<T, N, N>::identity();
-    let mut d = SVector::<T, N>::zeros();
-    for j in 0..N {
-        let mut pivot = a[(j, j)];
-        for k in 0..j {
-            pivot -= l[(j, k)] * l[(j, k)] * d[k];
-        }
-        d[j] = pivot;
-        for i in j + 1..N {
-            let mut entry = a[(i, j)];
-            for k in 0..j {
-                entry -= l[(i, k)] * l[(j, k)] * d[k];
-            }
-            l[(i, j)] = entry / pivot;
-        }
-    }
-    let mut y = *b;
-    for i in 0..N {
-        for k in 0..i {
-            let step = l[(i, k)] * y[k];
-            y[i] -= step;
-        }
-    }
-    for i in 0..N {
-        y[i] /= d[i];
-    }
-    for i in (0..N).rev() {
-        for k in i + 1..N {
-            let step = l[(k, i)] * y[k];
-            y[i] -= step;
-        }
-    }
-    y
+    rigid_body::inverse_spd(a) * b
 }
 
 /// The chain's joint names.
@@ -480,6 +455,8 @@ mod tests {
         let b = SVector::<f64, 3>::new(1.0, -2.0, 0.5);
         let y = solve_spd(&a, &b);
         assert!((a * y - b).abs().max() < 1e-14);
+        let indefinite = SMatrix::<f64, 2, 2>::new(1.0, 2.0, 2.0, 1.0);
+        assert!(solve_spd(&indefinite, &SVector::from([1.0, 1.0])).iter().all(|y| y.is_nan()));
     }
 
     #[test]

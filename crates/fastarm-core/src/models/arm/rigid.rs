@@ -1,7 +1,7 @@
 //! The rigid arm: the chain's rigid-body dynamics with armature, friction and, optionally, a
 //! torque-disturbance state per joint `[docs/rigid_body.md, arm models]`.
 
-use nalgebra::{SVector, Vector3};
+use nalgebra::{SMatrix, SVector, Vector3};
 
 use super::{
     DISTURBANCE_WALK, Drive, JOINT_TORQUE, LINK_ACCELERATION, LINK_DISTURBANCE, LINK_POSITION, LINK_VELOCITY,
@@ -9,9 +9,10 @@ use super::{
     solve_spd,
 };
 use crate::error::Error;
+use crate::integrate;
 use crate::model::{Disturbance, Model, Outputs, Quantity};
 use crate::rigid_body::urdf::Robot;
-use crate::rigid_body::{Chain, forward_dynamics, inverse_dynamics, mass_matrix};
+use crate::rigid_body::{Chain, forward_dynamics, forward_dynamics_derivatives, inverse_dynamics, mass_matrix};
 use crate::scalar::Real;
 
 /// A rigid serial arm with `N` joints driven by motor torques `τ` (link side), states
@@ -101,6 +102,40 @@ impl<const N: usize, const NX: usize, const NZ: usize, const NY: usize> RigidArm
         (drive, solve_spd(&inertia, &(drive - bias)))
     }
 
+    /// `f(x)`, writing `Df(x) T` to `derivative`: the dynamics and their derivative along the
+    /// columns of `tangent`, by
+    /// [`forward_dynamics_derivatives`] with the armature: `∂q̈ = ∂FD/∂q T_q + ∂FD/∂q̇ T_q̇
+    /// + (M + B)⁻¹ (T_d − b' T_q̇)` (`T_q` the tangent's `q` rows, `b'` the friction's slope).
+    fn derivative_along(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, N>,
+        tangent: &SMatrix<f64, NX, NX>,
+        derivative: &mut SMatrix<f64, NX, NX>,
+    ) -> SVector<f64, NX> {
+        let (q, dq): (SVector<f64, N>, SVector<f64, N>) = (block(x, 0), block(x, N));
+        let d = Self::disturbance(x);
+        let drive = SVector::from_fn(|i, _| d[i] + u[i] - self.drives[i].friction(dq[i]));
+        let armature = SVector::from_fn(|i, _| self.drives[i].rotor_inertia);
+        let links = forward_dynamics_derivatives(&self.chain, &q, &dq, &drive, &armature);
+        let drive_rate = SMatrix::<f64, N, NX>::from_fn(|i, j| {
+            let disturbance = if Self::DISTURBED { tangent[(2 * N + i, j)] } else { 0.0 };
+            disturbance - self.drives[i].friction_slope(dq[i]) * tangent[(N + i, j)]
+        });
+        let (positions, velocities) = (tangent.fixed_rows::<N>(0), tangent.fixed_rows::<N>(N));
+        let link = links.by_position * positions + links.by_velocity * velocities + links.by_torque * drive_rate;
+        derivative.fixed_rows_mut::<N>(0).copy_from(&velocities);
+        derivative.fixed_rows_mut::<N>(N).copy_from(&link);
+        if Self::DISTURBED {
+            derivative.fixed_rows_mut::<N>(2 * N).fill(0.0);
+        }
+        SVector::from_fn(|i, _| match i / N {
+            0 => dq[i],
+            1 => links.acceleration[i - N],
+            _ => 0.0,
+        })
+    }
+
     /// The disturbances of [`Model::DISTURBANCES`]: a torque on each link, then the random walk
     /// of each disturbance state.
     const DISTURBANCE_TABLE: [Disturbance; 2 * MAX_JOINTS] = {
@@ -129,6 +164,19 @@ impl<const N: usize, const NX: usize, const NZ: usize, const NY: usize> Model<NX
     const MEASURED_STATES: [Option<usize>; NZ] = leading_states(2 * N);
     const DISTURBANCES: &'static [Disturbance] =
         Self::DISTURBANCE_TABLE.split_at(if Self::DISTURBED { 2 * N } else { N }).0;
+
+    /// The RK4 map's exact Jacobian with the rigid-body derivatives analytic
+    /// ([`RigidArm::derivative_along`], [`integrate::tangent_jacobian`]).
+    fn transition_jacobian(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, N>,
+        dt: f64,
+    ) -> (SVector<f64, NX>, SMatrix<f64, NX, NX>) {
+        integrate::tangent_jacobian(self.substeps(dt), x, dt, |x, tangent, derivative| {
+            self.derivative_along(x, u, tangent, derivative)
+        })
+    }
 
     fn dynamics<T: Real>(&self, x: &SVector<T, NX>, u: &SVector<f64, N>) -> SVector<T, NX> {
         let (_, ddq) = self.acceleration(x, u);

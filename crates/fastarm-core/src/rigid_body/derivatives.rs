@@ -1,0 +1,258 @@
+//! Analytic derivatives of the dynamics with respect to positions and velocities, in the base
+//! frame (J. Carpentier and N. Mansard, "Analytical derivatives of rigid body dynamics
+//! algorithms", Robotics: Science and Systems, 2018), for the filters' Jacobians: one pass in
+//! `f64` instead of a pass in dual numbers over every state. Generic over the scalar, so that one
+//! dual number through it gives the derivatives' rate along a direction (the jerk's Jacobian).
+
+use nalgebra::{SMatrix, SVector};
+
+use super::Chain;
+use super::spatial::{RigidInertia, SpatialVector, Subspace, Transform};
+use crate::scalar::Real;
+
+/// The forward dynamics and its derivatives at one point, [`forward_dynamics_derivatives`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DynamicsDerivatives<T: Real, const N: usize> {
+    /// `q̈ = (M(q) + B)⁻¹ (τ − C(q, q̇) q̇ − g(q))`.
+    pub acceleration: SVector<T, N>,
+    /// `∂q̈/∂q = −(M + B)⁻¹ ∂ID/∂q`, at the `q̈` above.
+    pub by_position: SMatrix<T, N, N>,
+    /// `∂q̈/∂q̇ = −(M + B)⁻¹ ∂ID/∂q̇`.
+    pub by_velocity: SMatrix<T, N, N>,
+    /// `∂q̈/∂τ = (M + B)⁻¹`.
+    pub by_torque: SMatrix<T, N, N>,
+}
+
+/// The kinematics, inertias and forces of the RNEA in the base frame.
+struct BaseFrame<T: Real, const N: usize> {
+    subspaces: [SpatialVector<T>; N],
+    inertias: [RigidInertia<T>; N],
+    velocities: [SpatialVector<T>; N],
+    accelerations: [SpatialVector<T>; N],
+    /// `Iᵢ vᵢ`.
+    momenta: [SpatialVector<T>; N],
+    /// `Fᵢ = Σ_{k ≥ i} fᵢ`, the force that joint `i` transmits.
+    transmitted: [SpatialVector<T>; N],
+}
+
+/// The base-frame velocities and velocity-product accelerations at `(q, q̇)` with `q̈ = 0`:
+/// `vᵢ = vᵢ₋₁ + Sᵢ q̇ᵢ`, `aᵢ = aᵢ₋₁ + vᵢ × Sᵢ q̇ᵢ`, `a₋₁ = −a_g` ([RBDA §5.3], the RNEA in
+/// base coordinates, where `Ṡᵢ = vᵢ × Sᵢ`). `Sᵢ` and `Iᵢ` are body `i`'s subspace and inertia
+/// moved to the base frame and taken about its origin.
+fn base_frame<T: Real, const N: usize>(chain: &Chain<N>, q: &SVector<T, N>, dq: &SVector<T, N>) -> BaseFrame<T, N> {
+    let transforms = chain.transforms(q);
+    let mut frame = BaseFrame {
+        subspaces: [SpatialVector::zero(); N],
+        inertias: [RigidInertia::zero(); N],
+        velocities: [SpatialVector::zero(); N],
+        accelerations: [SpatialVector::zero(); N],
+        momenta: [SpatialVector::zero(); N],
+        transmitted: [SpatialVector::zero(); N],
+    };
+    let mut rotation = nalgebra::Matrix3::identity();
+    let mut origin = nalgebra::Vector3::zeros();
+    let mut velocity = SpatialVector::zero();
+    let mut acceleration = chain.base_acceleration();
+    for i in 0..N {
+        // Body i in the base: R_i = R_{i−1} E_iᵀ, p_i = p_{i−1} + R_{i−1} r_i.
+        origin += rotation * transforms[i].translation;
+        rotation *= transforms[i].rotation.transpose();
+        let subspace = match chain.subspace::<T>(i) {
+            Subspace::Angular(axis) => {
+                let axis = rotation * axis;
+                SpatialVector::new(axis, origin.cross(&axis))
+            }
+            Subspace::Linear(axis) => SpatialVector::new(nalgebra::Vector3::zeros(), rotation * axis),
+        };
+        let to_body = Transform { rotation: rotation.transpose(), translation: origin };
+        let inertia = chain.inertia::<T>(i).to_parent(&to_body);
+        let joint_velocity = scaled(&subspace, dq[i]);
+        velocity += joint_velocity;
+        acceleration += velocity.cross_motion(&joint_velocity);
+        frame.subspaces[i] = subspace;
+        frame.inertias[i] = inertia;
+        frame.velocities[i] = velocity;
+        frame.accelerations[i] = acceleration;
+        frame.momenta[i] = inertia.apply(&velocity);
+    }
+    frame
+}
+
+impl<T: Real, const N: usize> BaseFrame<T, N> {
+    /// Adds `Sᵢ q̈ᵢ` to every body's acceleration and all inboard joints' (`aᵢ += Σ_{k ≤ i} Sₖ q̈ₖ`).
+    fn add_accelerations(&mut self, ddq: &SVector<T, N>) {
+        let mut added = SpatialVector::zero();
+        for i in 0..N {
+            added += scaled(&self.subspaces[i], ddq[i]);
+            self.accelerations[i] += added;
+        }
+    }
+
+    /// The RNEA's inward pass at the accelerations set: the forces `fᵢ = Iᵢ aᵢ + vᵢ ×* Iᵢ vᵢ`,
+    /// their sums `Fᵢ` (kept) and the joint forces `τᵢ = Sᵢᵀ Fᵢ`.
+    fn joint_forces(&mut self) -> SVector<T, N> {
+        let mut transmitted = SpatialVector::zero();
+        let mut tau = SVector::zeros();
+        for i in (0..N).rev() {
+            transmitted +=
+                self.inertias[i].apply(&self.accelerations[i]) + self.velocities[i].cross_force(&self.momenta[i]);
+            self.transmitted[i] = transmitted;
+            tau[i] = transmitted.dot(&self.subspaces[i]);
+        }
+        tau
+    }
+
+    /// `M(q)` by composite inertias in the base frame: `Mᵢⱼ = Sⱼᵀ Iᶜᵢ Sᵢ` for `j ≤ i`, with
+    /// `Iᶜᵢ = Σ_{k ≥ i} Iₖ` ([RBDA Table 6.2], no transforms needed in one frame).
+    fn mass_matrix(&self) -> SMatrix<T, N, N> {
+        let mut matrix = SMatrix::zeros();
+        let mut composite = RigidInertia::zero();
+        for i in (0..N).rev() {
+            composite += self.inertias[i];
+            let force = composite.apply(&self.subspaces[i]);
+            for j in 0..=i {
+                let entry = force.dot(&self.subspaces[j]);
+                matrix[(i, j)] = entry;
+                matrix[(j, i)] = entry;
+            }
+        }
+        matrix
+    }
+
+    /// `(∂τ/∂q, ∂τ/∂q̇)` of the RNEA at the accelerations already set, column `j` by column:
+    /// everything outboard of joint `j` turns about its screw `w = Sⱼ`, so for `i ≥ j`, with
+    /// `v_p, a_p` the velocity and acceleration of body `j − 1` (the base: `0`, `−a_g`) and
+    /// `Δv = vᵢ − v_p`, `∂Sᵢ/∂qⱼ = w × Sᵢ`, `∂Iᵢ/∂qⱼ = w ×* Iᵢ − Iᵢ w×`,
+    ///
+    /// ```text
+    /// ∂vᵢ/∂qⱼ = w × Δv                        ∂aᵢ/∂qⱼ = w × (aᵢ − a_p) − (w × v_p) × Δv
+    /// ∂fᵢ/∂qⱼ = w ×* Iᵢaᵢ − Iᵢ (w × a_p + (w × v_p) × Δv) + (w × Δv) ×* hᵢ
+    ///           + vᵢ ×* (w ×* hᵢ − Iᵢ (w × v_p))                        (hᵢ = Iᵢ vᵢ)
+    /// ∂vᵢ/∂q̇ⱼ = w      ∂aᵢ/∂q̇ⱼ = w × (vᵢ − vⱼ) + vⱼ × w      ∂fᵢ/∂q̇ⱼ = Iᵢ ∂aᵢ + w ×* hᵢ + vᵢ ×* Iᵢ w
+    /// ∂τₖ/∂qⱼ = Sₖᵀ Σ_{i ≥ max(j, k)} ∂fᵢ/∂qⱼ + [k ≥ j] (w × Sₖ)ᵀ Fₖ
+    /// ```
+    /// (Carpentier & Mansard 2018, in the base frame of Featherstone's notation).
+    fn inverse_dynamics_derivatives(&self, base: &SpatialVector<T>) -> (SMatrix<T, N, N>, SMatrix<T, N, N>) {
+        let mut by_position = SMatrix::zeros();
+        let mut by_velocity = SMatrix::zeros();
+        for j in 0..N {
+            let w = self.subspaces[j];
+            let (parent_velocity, parent_acceleration) = if j == 0 {
+                (SpatialVector::zero(), *base)
+            } else {
+                (self.velocities[j - 1], self.accelerations[j - 1])
+            };
+            let turned_velocity = w.cross_motion(&parent_velocity);
+            let turned_acceleration = w.cross_motion(&parent_acceleration);
+            let (mut position_sum, mut velocity_sum) = (SpatialVector::zero(), SpatialVector::zero());
+            for i in (j..N).rev() {
+                let (inertia, velocity, momentum) = (&self.inertias[i], &self.velocities[i], &self.momenta[i]);
+                let relative = *velocity - parent_velocity;
+                let position = w.cross_force(&inertia.apply(&self.accelerations[i]))
+                    - inertia.apply(&(turned_acceleration + turned_velocity.cross_motion(&relative)))
+                    + w.cross_motion(&relative).cross_force(momentum)
+                    + velocity.cross_force(&(w.cross_force(momentum) - inertia.apply(&turned_velocity)));
+                let own = &self.velocities[j];
+                let rate = w.cross_motion(&(*velocity - *own)) + own.cross_motion(&w);
+                let speed = inertia.apply(&rate) + w.cross_force(momentum) + velocity.cross_force(&inertia.apply(&w));
+                position_sum += position;
+                velocity_sum += speed;
+                by_position[(i, j)] =
+                    position_sum.dot(&self.subspaces[i]) + w.cross_motion(&self.subspaces[i]).dot(&self.transmitted[i]);
+                by_velocity[(i, j)] = velocity_sum.dot(&self.subspaces[i]);
+            }
+            for k in 0..j {
+                by_position[(k, j)] = position_sum.dot(&self.subspaces[k]);
+                by_velocity[(k, j)] = velocity_sum.dot(&self.subspaces[k]);
+            }
+        }
+        (by_position, by_velocity)
+    }
+}
+
+/// The forward dynamics `q̈ = (M(q) + B)⁻¹ (τ − C(q, q̇) q̇ − g(q))` of the chain with the
+/// armature `B = diag(armature)` (`≥ 0`), and its exact derivatives by positions, velocities
+/// and torques, from `M(q) q̈ + B q̈ = τ − c(q, q̇)`:
+///
+/// ```text
+/// ∂q̈/∂q = −(M + B)⁻¹ ∂ID/∂q (q, q̇, q̈),   ∂q̈/∂q̇ = −(M + B)⁻¹ ∂ID/∂q̇,   ∂q̈/∂τ = (M + B)⁻¹
+/// ```
+///
+/// One RNEA in the base frame gives the bias `c = ID(q, q̇, 0)`, the composite inertias give
+/// `M`, and the analytic derivatives of `ID` ([`BaseFrame::inverse_dynamics_derivatives`],
+/// Carpentier & Mansard 2018) cost `O(N²)` spatial products, where a dual-number pass over
+/// `2N` directions costs `2N` RNEAs in wide numbers. Every entry is NaN if `M + B` is not
+/// positive definite (not for a valid chain; [`inverse_spd`]), for the caller's finiteness check
+/// to report.
+pub fn forward_dynamics_derivatives<T: Real, const N: usize>(
+    chain: &Chain<N>,
+    q: &SVector<T, N>,
+    dq: &SVector<T, N>,
+    tau: &SVector<T, N>,
+    armature: &SVector<f64, N>,
+) -> DynamicsDerivatives<T, N> {
+    let mut frame = base_frame(chain, q, dq);
+    let inertia = frame.mass_matrix() + SMatrix::from_diagonal(&armature.map(T::from));
+    // c = ID(q, q̇, 0): the frame's accelerations are the velocity products alone.
+    let bias = frame.joint_forces();
+    let by_torque = inverse_spd(&inertia);
+    let acceleration = by_torque * (tau - bias);
+    frame.add_accelerations(&acceleration);
+    frame.joint_forces();
+    let (position, velocity) = frame.inverse_dynamics_derivatives(&chain.base_acceleration());
+    DynamicsDerivatives {
+        acceleration,
+        by_position: -(by_torque * position),
+        by_velocity: -(by_torque * velocity),
+        by_torque,
+    }
+}
+
+/// The inverse of a symmetric positive definite matrix by `LDLᵀ` (no square root, so that dual
+/// numbers pass through cheaply), or NaN everywhere if a pivot is not positive: never for the
+/// mass matrix of a valid chain plus a non-negative armature, and the caller's finiteness check
+/// reports it.
+pub(crate) fn inverse_spd<T: Real, const N: usize>(a: &SMatrix<T, N, N>) -> SMatrix<T, N, N> {
+    let mut l = SMatrix::<T, N, N>::identity();
+    let mut d = SVector::<T, N>::zeros();
+    for j in 0..N {
+        let mut pivot = a[(j, j)];
+        for k in 0..j {
+            pivot -= l[(j, k)] * l[(j, k)] * d[k];
+        }
+        if pivot.re() <= 0.0 || !pivot.re().is_finite() {
+            return SMatrix::repeat(T::from(f64::NAN));
+        }
+        d[j] = pivot;
+        for i in j + 1..N {
+            let mut entry = a[(i, j)];
+            for k in 0..j {
+                entry -= l[(i, k)] * l[(j, k)] * d[k];
+            }
+            l[(i, j)] = entry / pivot;
+        }
+    }
+    let mut inverse = SMatrix::<T, N, N>::identity();
+    for mut column in inverse.column_iter_mut() {
+        for i in 0..N {
+            for k in 0..i {
+                let step = l[(i, k)] * column[k];
+                column[i] -= step;
+            }
+        }
+        for i in 0..N {
+            column[i] /= d[i];
+        }
+        for i in (0..N).rev() {
+            for k in i + 1..N {
+                let step = l[(k, i)] * column[k];
+                column[i] -= step;
+            }
+        }
+    }
+    inverse
+}
+
+fn scaled<T: Real>(vector: &SpatialVector<T>, factor: T) -> SpatialVector<T> {
+    SpatialVector::new(vector.angular * factor, vector.linear * factor)
+}
