@@ -78,6 +78,38 @@ def test_the_ekf_estimates_acceleration_and_jerk(elastic, simulated):
     assert result.settings["formulation"] == "elastic" and result.settings["robot"] == "arm3"
 
 
+def test_the_default_r_is_read_from_the_log(elastic):
+    # 12-bit encoders and velocity sensors: R from the readings, not the 16-bit rule.
+    log = fastarm.simulate(elastic, duration=3.0, seed=5, link_bits=12, motor_bits=12, velocity_std=0.02)
+    rows = dict(t=log.t, z=log.measurements, u=log.inputs, init="first-measurement")
+    learned = fastarm.estimate(elastic, "ekf", **rows)
+    variances = np.diag(np.asarray(learned.settings["R"]))
+    count = 2 * np.pi / 2**12
+    np.testing.assert_allclose(variances[:6], count**2 / 12, rtol=1e-6)
+    np.testing.assert_allclose(np.sqrt(variances[6:12]), 0.02, rtol=0.2)
+    sixteen_bit = np.diag(
+        np.asarray(
+            fastarm.estimate(elastic, "ekf", t=log.t[:2], z=log.measurements[:2], u=log.inputs[:2]).settings["R"]
+        )
+    )
+    assert sixteen_bit[0] == pytest.approx((2 * np.pi / 2**16) ** 2 / 12)  # too few rows to read: the rule
+    fixed = fastarm.estimate(elastic, "ekf", R=sixteen_bit[:6].tolist() + list(variances[6:]), **rows)
+    late = log.t > 1.0
+
+    def error(result, quantity):
+        return np.sqrt(
+            np.mean(
+                [
+                    np.mean((result.estimate(f"{quantity}_{j}")[late] - log.column(f"true_{quantity}_{j}")[late]) ** 2)
+                    for j in JOINTS
+                ]
+            )
+        )
+
+    for quantity in ("ddq", "dddq"):
+        assert error(learned, quantity) < error(fixed, quantity), quantity
+
+
 def test_a_reference_file_is_tracked(tmp_path):
     rigid = robot.load(URDF)
     t = np.linspace(0.0, 2.0, 201)

@@ -244,6 +244,8 @@ def online(
     settings, the checked ``(t, z, u)`` and the names of the outputs; ``t`` may be None
     (settings only, for a log fed in batches: check each batch with :func:`check_rows`)."""
     goal = target(model, formulation)
+    if R is None:
+        R = log_measurement_noise(goal, z)
     settings, arrays = _resolve(goal, filter, x0, init, P0, Q, R, Q_period, alpha, beta, kappa, repair, gate, params)
     settings["stuck_after"] = None if stuck_after is None else float(stuck_after)
     stuck = None if stuck_after is None else (settings["stuck_after"], STUCK_THRESHOLD)
@@ -289,6 +291,22 @@ def target(model: str | Robot, formulation: str | None) -> Target:
     if formulation not in STATES:
         raise InputError(f"unknown formulation {formulation!r}; choose one of: {', '.join(FORMULATIONS)}")
     return Target(formulation, STATES[formulation], MEASUREMENTS[formulation], 2, fivebar.QUANTITIES)
+
+
+def log_measurement_noise(goal: Target, z) -> np.ndarray | None:
+    """An arm's default R with each measured channel's reading variance read from the log's
+    own readings ``z`` (the rounding of its quantisation step, or the noise of its third
+    differences; docs/rigid_body.md, default settings), or None: for the five-bar (the paper's
+    R), without a log, or when ``z`` is not the arm's measurements (``check_rows`` says why)."""
+    if goal.robot is None or z is None:
+        return None
+    try:
+        readings = np.ascontiguousarray(z, dtype=np.float64)
+    except (TypeError, ValueError):
+        return None
+    if readings.ndim != 2 or readings.shape[1] != goal.measurements:
+        return None
+    return goal.robot._core.measurement_noise(readings)
 
 
 def check_rows(goal: Target, t, z, u) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

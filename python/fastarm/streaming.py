@@ -23,7 +23,7 @@ import numpy as np
 
 from . import fivebar
 from .errors import DataError, InputError
-from .estimation import STUCK_AFTER, Target, check_rows, online, target
+from .estimation import STUCK_AFTER, Target, check_rows, log_measurement_noise, online, target
 from .io.atomic import atomic_output, check_folder
 from .io.logs import log_columns, log_format, output_format, read_log
 from .io.measurements import Measurements, iter_measurements, write_rows
@@ -105,6 +105,9 @@ def estimate_file(
     first = next(batches)
     formulation, channels = _formulation(model, formulation, first)
     goal = target(model, formulation)
+    if R is None:
+        # The first batch's readings set an arm's R (as fastarm.estimate's whole log does).
+        R = log_measurement_noise(goal, first.z)
     engine, _, _, _ = online(
         model,
         filter,

@@ -178,6 +178,21 @@ impl PyRobot {
         Ok(self.arm().py(py)?.substeps(dt))
     }
 
+    /// The default R with each measured channel's reading variance read from the log
+    /// `measurements` (rows of the model's measurements, NaN = missing;
+    /// `fastarm_core::scenarios::arm::reading_variance`): `(NZ, NZ)`.
+    fn measurement_noise<'py>(
+        &self,
+        py: Python<'py>,
+        measurements: PyReadonlyArray2<'_, f64>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let rows = measurements.as_array();
+        let flat: Vec<f64> = rows.iter().copied().collect();
+        let noise = self.arm().and_then(|arm| arm.measurement_noise(&flat)).py(py)?;
+        let width = rows.ncols();
+        PyArray1::from_vec(py, noise).reshape([width, width])
+    }
+
     /// The names, by joint, of the arm model's `states`, `inputs`, `measurements` and
     /// `outputs`.
     fn quantities<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
