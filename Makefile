@@ -35,6 +35,13 @@ test: setup lint test-rust test-c fuzz-smoke test-python
 CAPI_PROFILE ?= release
 test: CAPI_PROFILE := test-release
 CAPI_DIR = target/$(CAPI_PROFILE)
+CAPI_BUILD = cargo build --profile $(CAPI_PROFILE) -p fastarm-capi
+# ... and links them from where `test-rust` left them: `cargo test` builds the capi crate's cdylib
+# and staticlib into target/test-release/deps but copies them up only in a non-test build, which
+# would compile the core a second time for its own feature set (2-3 minutes of CI).
+test: CAPI_DIR := target/test-release/deps
+test: CAPI_BUILD := test -f target/test-release/deps/libfastarm.so
+
 
 # Formatting, lints and types, Rust and Python; the first step of `make test`. The stub of the
 # extension module is checked against the compiled module (stubtest), so it needs `setup`.
@@ -79,7 +86,7 @@ chromium:
 
 # The C ABI: shared and static library, header checked by `cargo test -p fastarm-capi`.
 capi:
-	cargo build --profile $(CAPI_PROFILE) -p fastarm-capi
+	$(CAPI_BUILD)
 
 test-c: capi
 	mkdir -p target/c

@@ -145,6 +145,7 @@ def test_the_commands_simulate_and_estimate_an_arm(tmp_path):
     assert table.shape == (1001, len(header)) and np.isfinite(table).all()
     done = run("params", "robot", *robot_options)
     assert done.returncode == 0 and "elastic arm, 3 joints" in done.stdout and "stiffness = 800" in done.stdout
+    assert f"sub-steps per 1 ms step: {robot.load(URDF, elasticity=ELASTICITY).substeps(1e-3)}" in done.stdout
 
 
 def test_the_commands_say_what_is_missing(tmp_path):

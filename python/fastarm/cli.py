@@ -1284,6 +1284,7 @@ def _params_robot(args) -> int:
     print(f"states: {', '.join(arm.state_names)}")
     print(f"measurements (log columns, each optional): {', '.join(arm.measurement_names)}")
     print(f"inputs: {', '.join(arm.input_names)}")
+    print(f"filter: RK4 sub-steps per 1 ms step: {arm.substeps(1e-3)}; R read from the log's readings by default")
     return 0
 
 
