@@ -161,7 +161,9 @@ def estimate(
     init: ``"paper"`` (x0 as given) or ``"first-measurement"`` (x0 with the measured link
         angles and velocities replaced by the first row's, where present).
     P0, Q, R: covariances, as (k, k) matrices or (k,) diagonals; default the paper's (3.7),
-        (3.8) (their first 8 entries for the consistent formulation).
+        (3.8) (their first 8 entries for the consistent formulation); for an arm, R defaults to
+        each measured channel's reading variance read from ``z`` itself
+        (:func:`log_measurement_noise`).
     Q_period: the time in s that Q is the process noise of (default the paper's 14 ms step): a
         step of Δt adds ``Q Δt / Q_period``, so that rows dropped from a log or jittered stamps
         get the noise their time span carries.
