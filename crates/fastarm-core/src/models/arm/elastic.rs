@@ -115,11 +115,20 @@ impl<const N: usize, const NX: usize, const NZ: usize, const NY: usize> ElasticA
     ) -> (SVector<T, N>, SVector<T, N>, SVector<T, N>) {
         let torque = self.joint_torque(x);
         let link = forward_dynamics(&self.chain, &block(x, 0), &block(x, 2 * N), &torque);
-        let motor = SVector::from_fn(|i, _| {
+        (torque, link, self.motor_accelerations(x, &torque, u))
+    }
+
+    /// `θ̈ = B⁻¹ (τ − τ_J − friction(θ̇))`, the rotors' accelerations under the joint torque.
+    fn motor_accelerations<T: Real>(
+        &self,
+        x: &SVector<T, NX>,
+        torque: &SVector<T, N>,
+        u: &SVector<f64, N>,
+    ) -> SVector<T, N> {
+        SVector::from_fn(|i, _| {
             let drive = &self.joints[i].drive;
             (-torque[i] - drive.friction(x[3 * N + i]) + u[i]) / drive.rotor_inertia
-        });
-        (torque, link, motor)
+        })
     }
 
     /// The link jerk `q⃛ = d q̈ / dt` along `ẋ = f(x, u)` with `u` held: `q̈ = FD(q, q̇, τ_J)`
@@ -164,6 +173,7 @@ impl<const N: usize, const NX: usize, const NZ: usize, const NY: usize> ElasticA
         let torque = self.joint_torque(x);
         let links =
             forward_dynamics_derivatives(&self.chain, &block(x, 0), &block(x, 2 * N), &torque, &SVector::zeros());
+        let rotors = self.motor_accelerations(x, &torque, u);
         let rows = |family: usize| tangent.fixed_rows::<N>(family * N);
         let torque_rate = SMatrix::<f64, N, NX>::from_fn(|i, j| {
             let joint = &self.joints[i];
@@ -182,10 +192,7 @@ impl<const N: usize, const NX: usize, const NZ: usize, const NY: usize> ElasticA
         SVector::from_fn(|i, _| match i / N {
             0 | 1 => x[2 * N + i],
             2 => links.acceleration[i - 2 * N],
-            _ => {
-                let drive = &self.joints[i - 3 * N].drive;
-                (u[i - 3 * N] - torque[i - 3 * N] - drive.friction(x[i])) / drive.rotor_inertia
-            }
+            _ => rotors[i - 3 * N],
         })
     }
 

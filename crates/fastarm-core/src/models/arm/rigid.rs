@@ -86,11 +86,16 @@ impl<const N: usize, const NX: usize, const NZ: usize, const NY: usize> RigidArm
         if Self::DISTURBED { block(x, 2 * N) } else { SVector::zeros() }
     }
 
+    /// The drive torque on the links, `τ + d − friction(q̇)`.
+    fn drive_torque<T: Real>(&self, x: &SVector<T, NX>, u: &SVector<f64, N>) -> SVector<T, N> {
+        let d = Self::disturbance(x);
+        SVector::from_fn(|i, _| d[i] + u[i] - self.drives[i].friction(x[N + i]))
+    }
+
     /// The drive torque on the links `τ + d − friction(q̇)` and the link acceleration `q̈`.
     pub fn acceleration<T: Real>(&self, x: &SVector<T, NX>, u: &SVector<f64, N>) -> (SVector<T, N>, SVector<T, N>) {
         let (q, dq): (SVector<T, N>, SVector<T, N>) = (block(x, 0), block(x, N));
-        let d = Self::disturbance(x);
-        let drive = SVector::from_fn(|i, _| d[i] + u[i] - self.drives[i].friction(dq[i]));
+        let drive = self.drive_torque(x, u);
         if !self.armature {
             return (drive, forward_dynamics(&self.chain, &q, &dq, &drive));
         }
@@ -114,8 +119,7 @@ impl<const N: usize, const NX: usize, const NZ: usize, const NY: usize> RigidArm
         derivative: &mut SMatrix<f64, NX, NX>,
     ) -> SVector<f64, NX> {
         let (q, dq): (SVector<f64, N>, SVector<f64, N>) = (block(x, 0), block(x, N));
-        let d = Self::disturbance(x);
-        let drive = SVector::from_fn(|i, _| d[i] + u[i] - self.drives[i].friction(dq[i]));
+        let drive = self.drive_torque(x, u);
         let armature = SVector::from_fn(|i, _| self.drives[i].rotor_inertia);
         let links = forward_dynamics_derivatives(&self.chain, &q, &dq, &drive, &armature);
         let drive_rate = SMatrix::<f64, N, NX>::from_fn(|i, j| {
