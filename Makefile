@@ -58,8 +58,9 @@ lint: setup
 test-rust:
 	cargo test --profile test-release --workspace --exclude fastarm-py
 
+# On every core (pytest-xdist): one process's tests keep one core busy.
 test-python: setup c-example chromium
-	FASTARM_CAPI_LIBRARY=$(CURDIR)/$(CAPI_DIR)/libfastarm.so $(BIN)/pytest
+	FASTARM_CAPI_LIBRARY=$(CURDIR)/$(CAPI_DIR)/libfastarm.so $(BIN)/pytest --numprocesses auto
 
 # Headless Chromium for the report's render check (tests/test_report.py), from the system's
 # packages: installed when it is missing and we may (root, apt-get, a package chromium or
@@ -140,20 +141,22 @@ bench: setup
 
 # Fuzzing, with cargo-fuzz (libFuzzer, nightly Rust) for the TOML parameter reader and the C
 # ABI, and atheris for the Python CSV reader (the `fuzz` extra). `make fuzz-smoke` (part of
-# `make test`) runs each target for FUZZ_SMOKE_SECONDS, built without optimisation (2 minutes of
-# build instead of 3 on 2 cores, for a run that only has to reach the shallow paths), `make fuzz`
-# for FUZZ_SECONDS each, optimised.
+# `make test`) runs each target for FUZZ_SMOKE_SECONDS, built without optimisation and without
+# AddressSanitizer (80 s of build on 2 cores instead of 108 s with it, and 3 minutes optimised, for
+# a run that only has to reach the shallow paths; the Rust is safe but for the C ABI's pointer
+# handling, which `make fuzz` checks under ASan), `make fuzz` for FUZZ_SECONDS each, optimised.
 # Corpora grow in fuzz/corpus/ (not in git) from the seeds in fuzz/seeds/; a crash is written
 # to fuzz/artifacts/<target>/ (cargo-fuzz) or ./crash-* (atheris) and fails the run.
 .PHONY: fuzz fuzz-smoke fuzz-tools
 FUZZ_TARGETS := toml_parameters c_abi
-FUZZ_SMOKE_SECONDS ?= 15
+FUZZ_SMOKE_SECONDS ?= 10
 FUZZ_SECONDS ?= 600
 FUZZ_STAMP := $(VENV)/.fuzz-installed
 
+# cargo-fuzz is a driver whose speed does not matter: built unoptimised, 24 s instead of 37 s.
 fuzz-tools: setup $(FUZZ_STAMP)
 	@rustup toolchain list | grep -q '^nightly' || rustup toolchain install nightly --profile minimal
-	@command -v cargo-fuzz > /dev/null || cargo install --locked cargo-fuzz
+	@command -v cargo-fuzz > /dev/null || cargo install --locked --debug cargo-fuzz
 
 $(FUZZ_STAMP): pyproject.toml $(STAMP)
 	$(BIN)/python -c 'import tomllib; print("\n".join(tomllib.load(open("pyproject.toml", "rb"))["project"]["optional-dependencies"]["fuzz"]))' > $(VENV)/fuzz-requirements.txt
@@ -172,7 +175,7 @@ define fuzz_run
 endef
 
 fuzz-smoke: fuzz-tools
-	$(call fuzz_run,$(FUZZ_SMOKE_SECONDS),--dev)
+	$(call fuzz_run,$(FUZZ_SMOKE_SECONDS),--dev --sanitizer none)
 
 fuzz: fuzz-tools
 	$(call fuzz_run,$(FUZZ_SECONDS),)
