@@ -90,21 +90,23 @@ impl<const NX: usize, const NZ: usize> ExtendedKalmanFilter<NX, NZ> {
         sensitivity: &SMatrix<f64, NZ, NX>,
         innovation: &SVector<f64, NZ>,
         noise: &SMatrix<f64, NZ, NZ>,
+        mask: &MeasurementMask<NZ>,
         diagnostics: &mut Diagnostics,
     ) -> Result<(SVector<f64, NX>, SMatrix<f64, NX, NX>, Correction<NX, NZ>), Error> {
         let cross = covariance_times_transpose(&self.covariance, sensitivity);
         let innovation_covariance = symmetrise(&(sensitivity_times(sensitivity, &cross) + noise));
-        let gain = correction(&cross, &innovation_covariance, innovation, &self.settings.settings.repair)?;
+        let gain =
+            correction(&cross, &innovation_covariance, innovation, &mask.available, &self.settings.settings.repair)?;
         diagnostics.innovation_covariance.record(gain.repair);
         let k = gain.gain;
         let state = self.state + k * innovation;
         // P⁻ − K Cᵀ − C Kᵀ + K S Kᵀ = P⁻ + K (S Kᵀ − Cᵀ) − C Kᵀ: one product with K fewer. The
         // gain's columns for missing measurements are zero: the products skip them.
-        let used: [bool; NZ] = std::array::from_fn(|l| k.column(l).iter().any(|&entry| entry != 0.0));
+        let used = &mask.available;
         let k_transposed = k.transpose();
-        let residual = product_over(&innovation_covariance, &k_transposed, &used) - cross.transpose();
+        let residual = product_over(&innovation_covariance, &k_transposed, used) - cross.transpose();
         let covariance = symmetrise(
-            &(self.covariance + product_over(&k, &residual, &used) - product_over(&cross, &k_transposed, &used)),
+            &(self.covariance + product_over(&k, &residual, used) - product_over(&cross, &k_transposed, used)),
         );
         Ok((state, covariance, gain))
     }
@@ -125,7 +127,7 @@ impl<const NX: usize, const NZ: usize> ExtendedKalmanFilter<NX, NZ> {
         let mut innovation = measurement - predicted - sensitivity * (self.state - at);
         mask.zero_missing(&mut innovation);
         mask.zero_missing_rows(&mut sensitivity);
-        let (state, covariance, _) = self.corrected(&sensitivity, &innovation, noise, diagnostics)?;
+        let (state, covariance, _) = self.corrected(&sensitivity, &innovation, noise, mask, diagnostics)?;
         Ok((state, covariance))
     }
 }
@@ -236,7 +238,8 @@ impl<const NX: usize, const NU: usize, const NZ: usize> Filter<NX, NU, NZ> for E
         mask.zero_missing_rows(&mut sensitivity);
         let noise = mask.masked_noise(&self.settings.settings.measurement_noise);
         // [E (3.4)]
-        let (mut state, mut covariance, gain) = self.corrected(&sensitivity, &innovation, &noise, &mut diagnostics)?;
+        let (mut state, mut covariance, gain) =
+            self.corrected(&sensitivity, &innovation, &noise, &mask, &mut diagnostics)?;
         for _ in 1..self.iteration.max_iterations {
             let (next_state, next_covariance) =
                 self.relinearised(model, &mask, measurement, &state, &noise, &mut diagnostics)?;

@@ -283,13 +283,29 @@ pub(crate) struct Correction<const NX: usize, const NZ: usize> {
 
 /// `K = C S⁻¹` `[E (3.4)]`, `[E (4.8)]`, by a Cholesky solve instead of an inverse, for the
 /// cross-covariance `C` (`P Hᵀ` in the EKF, `P_xz` in the UKF), the innovation covariance
-/// `S` and the masked innovation `ν`.
+/// `S` and the innovation `ν`, all masked ([`MeasurementMask`]: the missing rows and columns
+/// of `S` are the identity's, those of `C` and `ν` zero). `available` marks the used rows.
+///
+/// A positive definite `S` is factorised on its used rows alone ([`UsedRows`]), which are
+/// decoupled from the identity block of the missing ones: the same gain to rounding, at
+/// `m³/6 + m² NX` instead of `NZ³/6 + NZ² NX` operations for `m` used rows. Any other `S` goes
+/// to [`factorise`] whole, which repairs it under `repair` or names the failure.
 pub(crate) fn correction<const NX: usize, const NZ: usize>(
     cross_covariance: &SMatrix<f64, NX, NZ>,
     innovation_covariance: &SMatrix<f64, NZ, NZ>,
     innovation: &SVector<f64, NZ>,
+    available: &[bool; NZ],
     repair: &RepairPolicy,
 ) -> Result<Correction<NX, NZ>, Error> {
+    if let Some(used) = UsedRows::factorise(innovation_covariance, available) {
+        return Ok(Correction {
+            gain: used.gain(cross_covariance),
+            innovation_covariance: *innovation_covariance,
+            normalised_innovation_squared: used.whitened(innovation).norm_squared(),
+            log_determinant: used.log_determinant(),
+            repair: None,
+        });
+    }
     let factorisation = factorise(innovation_covariance, repair, "innovation covariance S")?;
     // S is symmetric, so Kᵀ = S⁻¹ Cᵀ.
     let gain = factorisation.cholesky.solve(&cross_covariance.transpose()).transpose();
@@ -303,4 +319,131 @@ pub(crate) fn correction<const NX: usize, const NZ: usize>(
         log_determinant,
         repair: factorisation.repair,
     })
+}
+
+/// `S_u = L Lᵀ` on the used rows `u` of a masked innovation covariance, in a fixed-size
+/// workspace: nalgebra's Cholesky factorises all `NZ` rows, and an arm's default sensors use
+/// 14 of its 35 (`m = 14`: 8 % of the factorisation's work, 16 % of the solves').
+struct UsedRows<const NZ: usize> {
+    /// `Lᵀ` in the leading `m × m` block (upper triangular), so that the inner sums of the
+    /// factorisation run down a column.
+    upper: SMatrix<f64, NZ, NZ>,
+    /// The used rows of `S`, ascending.
+    rows: [usize; NZ],
+    /// `m`.
+    count: usize,
+}
+
+impl<const NZ: usize> UsedRows<NZ> {
+    /// The factor, or `None` if a pivot is not a positive finite number (the whole matrix then
+    /// goes to [`factorise`]).
+    fn factorise(matrix: &SMatrix<f64, NZ, NZ>, available: &[bool; NZ]) -> Option<Self> {
+        let mut used = Self { upper: SMatrix::zeros(), rows: [0; NZ], count: 0 };
+        for i in (0..NZ).filter(|&i| available[i]) {
+            used.rows[used.count] = i;
+            used.count += 1;
+        }
+        let m = used.count;
+        for j in 0..m {
+            for i in 0..=j {
+                let partial = used.upper.column(i).rows(0, i).dot(&used.upper.column(j).rows(0, i));
+                let entry = matrix[(used.rows[i], used.rows[j])] - partial;
+                if i < j {
+                    used.upper[(i, j)] = entry / used.upper[(i, i)];
+                } else if entry > 0.0 && entry.is_finite() {
+                    used.upper[(j, j)] = entry.sqrt();
+                } else {
+                    return None;
+                }
+            }
+        }
+        Some(used)
+    }
+
+    /// `K = C S⁻¹` on the used columns, zero on the others: `Y Lᵀ = C_u` forward, then
+    /// `K_u L = Y` backward, a column of `NX` at a time.
+    fn gain<const NX: usize>(&self, cross: &SMatrix<f64, NX, NZ>) -> SMatrix<f64, NX, NZ> {
+        let (m, u) = (self.count, &self.upper);
+        let mut solved = SMatrix::<f64, NX, NZ>::zeros();
+        for a in 0..m {
+            let mut column = cross.column(self.rows[a]).into_owned();
+            for b in 0..a {
+                column.axpy(-u[(b, a)], &solved.column(b), 1.0);
+            }
+            solved.set_column(a, &(column / u[(a, a)]));
+        }
+        for a in (0..m).rev() {
+            let mut column = solved.column(a).into_owned();
+            for b in a + 1..m {
+                column.axpy(-u[(a, b)], &solved.column(b), 1.0);
+            }
+            solved.set_column(a, &(column / u[(a, a)]));
+        }
+        let mut gain = SMatrix::<f64, NX, NZ>::zeros();
+        for a in 0..m {
+            gain.set_column(self.rows[a], &solved.column(a));
+        }
+        gain
+    }
+
+    /// `L⁻¹ ν_u`, whose squared norm is the NIS `νᵀ S⁻¹ ν`.
+    fn whitened(&self, innovation: &SVector<f64, NZ>) -> SVector<f64, NZ> {
+        let mut whitened = SVector::<f64, NZ>::zeros();
+        for a in 0..self.count {
+            let partial = self.upper.column(a).rows(0, a).dot(&whitened.rows(0, a));
+            whitened[a] = (innovation[self.rows[a]] - partial) / self.upper[(a, a)];
+        }
+        whitened
+    }
+
+    /// `ln det S = 2 Σ ln L_aa` (the identity block adds nothing).
+    fn log_determinant(&self) -> f64 {
+        2.0 * (0..self.count).map(|a| self.upper[(a, a)].ln()).sum::<f64>()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// A masked innovation covariance, cross-covariance and innovation from seeded entries.
+    fn masked(entries: &[f64], available: &[bool; 6]) -> (SMatrix<f64, 4, 6>, SMatrix<f64, 6, 6>, SVector<f64, 6>) {
+        let root = SMatrix::<f64, 6, 6>::from_iterator(entries[..36].iter().copied());
+        let mask = MeasurementMask { available: *available, rows: available.iter().filter(|&&a| a).count() };
+        let spread = root * root.transpose() + SMatrix::identity() * 0.1;
+        let mut cross = SMatrix::<f64, 6, 4>::from_iterator(entries[36..60].iter().copied());
+        mask.zero_missing_rows(&mut cross);
+        let mut innovation = SVector::<f64, 6>::from_iterator(entries[60..66].iter().copied());
+        mask.zero_missing(&mut innovation);
+        (cross.transpose(), mask.masked_noise(&spread), innovation)
+    }
+
+    proptest! {
+        /// The used-rows factorisation gives nalgebra's Cholesky solve of the whole masked
+        /// matrix: the gain (zero in the missing columns), the NIS and `ln det S`.
+        #[test]
+        fn the_used_rows_alone_give_the_whole_solve(
+            entries in proptest::collection::vec(-1.0..1.0f64, 66),
+            available in proptest::array::uniform6(proptest::bool::ANY),
+        ) {
+            prop_assume!(available.iter().any(|&a| a));
+            let (cross, covariance, innovation) = masked(&entries, &available);
+            let fast = correction(&cross, &covariance, &innovation, &available, &RepairPolicy::Error).unwrap();
+            let whole = covariance.cholesky().unwrap();
+            let gain = whole.solve(&cross.transpose()).transpose();
+            let scale = 1.0 + gain.amax();
+            prop_assert!((fast.gain - gain).amax() <= 1e-12 * scale, "gain {} against {}", fast.gain, gain);
+            for (column, used) in available.iter().enumerate() {
+                if !used {
+                    prop_assert!(fast.gain.column(column).iter().all(|&k| k == 0.0));
+                }
+            }
+            let nis = innovation.dot(&whole.solve(&innovation));
+            prop_assert!((fast.normalised_innovation_squared - nis).abs() <= 1e-12 * (1.0 + nis));
+            let log_determinant = whole.determinant().ln();
+            prop_assert!((fast.log_determinant - log_determinant).abs() <= 1e-12 * (1.0 + log_determinant.abs()));
+            prop_assert!(fast.repair.is_none());
+        }
+    }
 }

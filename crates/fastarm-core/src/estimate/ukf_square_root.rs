@@ -336,7 +336,8 @@ fn square_root_update<const NX: usize, const NZ: usize, const S: usize>(
             let added = if additive_noise { mask.masked_noise(noise) } else { mask.missing_identity() };
             let innovation_covariance = symmetrise(&(measurement_points.covariance(weights) + added));
             let cross = states.cross_covariance(&measurement_points, weights);
-            let plain = correction(&cross, &innovation_covariance, &innovation, &settings.settings.repair)?;
+            let plain =
+                correction(&cross, &innovation_covariance, &innovation, &mask.available, &settings.settings.repair)?;
             let k = plain.gain;
             let posterior =
                 symmetrise(&(covariance_of(prior_factor) - k * plain.innovation_covariance * k.transpose()));

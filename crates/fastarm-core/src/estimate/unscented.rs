@@ -11,7 +11,7 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::error::Error;
-use crate::estimate::measurement::{GateMemory, MeasurementMask, UpdateReport, correction};
+use crate::estimate::measurement::{GateMemory, MeasurementMask, UpdateReport, correction, product_over};
 use crate::estimate::repair::{Repair, RepairPolicy, factorise};
 use crate::estimate::settings::FilterSettings;
 use crate::estimate::sigma_points::{CentredPoints, Moments, SigmaWeights, column, draw, transform};
@@ -153,11 +153,12 @@ pub(crate) fn unscented_update<const NX: usize, const NZ: usize, const S: usize>
     // [E (4.8)]
     let innovation_covariance = symmetrise(&(measurement_points.covariance(weights) + added_noise));
     let cross = state_points.cross_covariance(&measurement_points, weights);
-    let gain = correction(&cross, &innovation_covariance, &innovation, &settings.repair)?;
+    let gain = correction(&cross, &innovation_covariance, &innovation, &mask.available, &settings.repair)?;
     let k = gain.gain;
-    // [E (4.8)]
+    // [E (4.8)]; the gain's columns for missing measurements are zero: the products skip them.
     let new_state = state + k * innovation;
-    let new_covariance = symmetrise(&(covariance - k * gain.innovation_covariance * k.transpose()));
+    let spread = product_over(&k, &gain.innovation_covariance, &mask.available);
+    let new_covariance = symmetrise(&(covariance - product_over(&spread, &k.transpose(), &mask.available)));
     check_finite_result("UKF update", &new_state, &new_covariance)?;
     diagnostics.innovation_covariance.record(gain.repair);
     diagnostics.updates += 1;

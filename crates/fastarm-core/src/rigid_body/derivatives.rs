@@ -4,10 +4,10 @@
 //! `f64` instead of a pass in dual numbers over every state. Generic over the scalar, so that one
 //! dual number through it gives the derivatives' rate along a direction (the jerk's Jacobian).
 
-use nalgebra::{SMatrix, SVector};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 use super::Chain;
-use super::spatial::{RigidInertia, SpatialVector, Subspace, Transform};
+use super::spatial::{RigidInertia, SpatialVector, Subspace, Transform, cross_matrix};
 use crate::scalar::Real;
 
 /// The forward dynamics and its derivatives at one point, [`forward_dynamics_derivatives`].
@@ -33,6 +33,37 @@ struct BaseFrame<T: Real, const N: usize> {
     momenta: [SpatialVector<T>; N],
     /// `Fᵢ = Σ_{k ≥ i} fᵢ`, the force that joint `i` transmits.
     transmitted: [SpatialVector<T>; N],
+}
+
+/// A linear map `u ↦ [A ω_u; −2 f × ω_u]` on motions `u = [ω_u; ν_u]`: a body's coupling of
+/// [`BaseFrame::coupling`], or a sum of them (linear in `A` and `f`).
+#[derive(Clone, Copy)]
+struct Coupling<T: Real> {
+    angular: Matrix3<T>,
+    momentum: Vector3<T>,
+}
+
+impl<T: Real> Coupling<T> {
+    fn zero() -> Self {
+        Self { angular: Matrix3::zeros(), momentum: Vector3::zeros() }
+    }
+
+    fn apply(&self, motion: &SpatialVector<T>) -> SpatialVector<T> {
+        let spin = &motion.angular;
+        SpatialVector::new(self.angular * spin, self.momentum.cross(spin) * T::from(-2.0))
+    }
+
+    /// The angular part of `Bᵀ s` (its linear part is zero): `Aᵀ s_ω + 2 f × s_ν`.
+    fn transpose_apply(&self, motion: &SpatialVector<T>) -> Vector3<T> {
+        self.angular.tr_mul(&motion.angular) + self.momentum.cross(&motion.linear) * T::from(2.0)
+    }
+}
+
+impl<T: Real> std::ops::AddAssign for Coupling<T> {
+    fn add_assign(&mut self, other: Self) {
+        self.angular += other.angular;
+        self.momentum += other.momentum;
+    }
 }
 
 /// The base-frame velocities and velocity-product accelerations at `(q, q̇)` with `q̈ = 0`:
@@ -119,20 +150,36 @@ impl<T: Real, const N: usize> BaseFrame<T, N> {
         matrix
     }
 
-    /// `(∂τ/∂q, ∂τ/∂q̇)` of the RNEA at the accelerations already set, column `j` by column:
-    /// everything outboard of joint `j` turns about its screw `w = Sⱼ`, so for `i ≥ j`, with
-    /// `v_p, a_p` the velocity and acceleration of body `j − 1` (the base: `0`, `−a_g`) and
-    /// `Δv = vᵢ − v_p`, `∂Sᵢ/∂qⱼ = w × Sᵢ`, `∂Iᵢ/∂qⱼ = w ×* Iᵢ − Iᵢ w×`,
+    /// `(∂τ/∂q, ∂τ/∂q̇)` of the RNEA at the accelerations already set, in `O(N)` spatial
+    /// products and `O(N²)` dot products (Carpentier & Mansard 2018, in the base frame of
+    /// Featherstone's notation). Turning joint `j` (screw `w = Sⱼ`) turns everything outboard
+    /// of it, so for `i ≥ j` each `fᵢ` turns as a force (`w ×* fᵢ`) but for the inboard motion
+    /// that does not turn: `v_p, a_p` of body `j − 1` (the base: `0`, `−a_g`). With
+    /// `uⱼ = w × v_p`, `cⱼ = w × a_p − uⱼ × v_p`, `dⱼ = 2 vⱼ × w` and the body's coupling
+    /// `Bᵢ(u) = Iᵢ (u × vᵢ) + u ×* hᵢ + vᵢ ×* Iᵢ u` (`hᵢ = Iᵢ vᵢ`, [`BaseFrame::coupling`]):
     ///
     /// ```text
-    /// ∂vᵢ/∂qⱼ = w × Δv                        ∂aᵢ/∂qⱼ = w × (aᵢ − a_p) − (w × v_p) × Δv
-    /// ∂fᵢ/∂qⱼ = w ×* Iᵢaᵢ − Iᵢ (w × a_p + (w × v_p) × Δv) + (w × Δv) ×* hᵢ
-    ///           + vᵢ ×* (w ×* hᵢ − Iᵢ (w × v_p))                        (hᵢ = Iᵢ vᵢ)
-    /// ∂vᵢ/∂q̇ⱼ = w      ∂aᵢ/∂q̇ⱼ = w × (vᵢ − vⱼ) + vⱼ × w      ∂fᵢ/∂q̇ⱼ = Iᵢ ∂aᵢ + w ×* hᵢ + vᵢ ×* Iᵢ w
-    /// ∂τₖ/∂qⱼ = Sₖᵀ Σ_{i ≥ max(j, k)} ∂fᵢ/∂qⱼ + [k ≥ j] (w × Sₖ)ᵀ Fₖ
+    /// ∂fᵢ/∂qⱼ = w ×* fᵢ − Iᵢ cⱼ − Bᵢ uⱼ          ∂fᵢ/∂q̇ⱼ = Bᵢ w + Iᵢ dⱼ          (i ≥ j)
     /// ```
-    /// (Carpentier & Mansard 2018, in the base frame of Featherstone's notation).
+    ///
+    /// Summed outboard into composites `Iᶜₖ = Σ_{i ≥ k} Iᵢ`, `Bᶜₖ = Σ_{i ≥ k} Bᵢ`, with
+    /// `∂τₖ/∂qⱼ = (∂Sₖ/∂qⱼ)ᵀ Fₖ + Sₖᵀ Σ_{i ≥ max(j, k)} ∂fᵢ/∂qⱼ` and `∂Sₖ/∂qⱼ = w × Sₖ` for
+    /// `k ≥ j`, whose term cancels `Sₖᵀ (w ×* Fₖ)`:
+    ///
+    /// ```text
+    /// k ≥ j:  ∂τₖ/∂qⱼ = −(Iᶜₖ Sₖ)ᵀ cⱼ − (Bᶜₖᵀ Sₖ)ᵀ uⱼ       ∂τₖ/∂q̇ⱼ = (Bᶜₖᵀ Sₖ)ᵀ w + (Iᶜₖ Sₖ)ᵀ dⱼ
+    /// k < j:  ∂τₖ/∂qⱼ = Sₖᵀ (w ×* Fⱼ − Iᶜⱼ cⱼ − Bᶜⱼ uⱼ)      ∂τₖ/∂q̇ⱼ = Sₖᵀ (Bᶜⱼ w + Iᶜⱼ dⱼ)
+    /// ```
     fn inverse_dynamics_derivatives(&self, base: &SpatialVector<T>) -> (SMatrix<T, N, N>, SMatrix<T, N, N>) {
+        let mut composites = [(RigidInertia::zero(), Coupling::zero()); N];
+        let mut composite = (RigidInertia::zero(), Coupling::zero());
+        for k in (0..N).rev() {
+            composite.0 += self.inertias[k];
+            composite.1 += self.coupling(k);
+            composites[k] = composite;
+        }
+        let inertial: [SpatialVector<T>; N] = std::array::from_fn(|k| composites[k].0.apply(&self.subspaces[k]));
+        let coupled: [Vector3<T>; N] = std::array::from_fn(|k| composites[k].1.transpose_apply(&self.subspaces[k]));
         let mut by_position = SMatrix::zeros();
         let mut by_velocity = SMatrix::zeros();
         for j in 0..N {
@@ -142,31 +189,41 @@ impl<T: Real, const N: usize> BaseFrame<T, N> {
             } else {
                 (self.velocities[j - 1], self.accelerations[j - 1])
             };
-            let turned_velocity = w.cross_motion(&parent_velocity);
-            let turned_acceleration = w.cross_motion(&parent_acceleration);
-            let (mut position_sum, mut velocity_sum) = (SpatialVector::zero(), SpatialVector::zero());
-            for i in (j..N).rev() {
-                let (inertia, velocity, momentum) = (&self.inertias[i], &self.velocities[i], &self.momenta[i]);
-                let relative = *velocity - parent_velocity;
-                let position = w.cross_force(&inertia.apply(&self.accelerations[i]))
-                    - inertia.apply(&(turned_acceleration + turned_velocity.cross_motion(&relative)))
-                    + w.cross_motion(&relative).cross_force(momentum)
-                    + velocity.cross_force(&(w.cross_force(momentum) - inertia.apply(&turned_velocity)));
-                let own = &self.velocities[j];
-                let rate = w.cross_motion(&(*velocity - *own)) + own.cross_motion(&w);
-                let speed = inertia.apply(&rate) + w.cross_force(momentum) + velocity.cross_force(&inertia.apply(&w));
-                position_sum += position;
-                velocity_sum += speed;
-                by_position[(i, j)] =
-                    position_sum.dot(&self.subspaces[i]) + w.cross_motion(&self.subspaces[i]).dot(&self.transmitted[i]);
-                by_velocity[(i, j)] = velocity_sum.dot(&self.subspaces[i]);
+            let turned = w.cross_motion(&parent_velocity);
+            let carried = w.cross_motion(&parent_acceleration) - turned.cross_motion(&parent_velocity);
+            let own = scaled(&self.velocities[j].cross_motion(&w), T::from(2.0));
+            for k in j..N {
+                by_position[(k, j)] = -(inertial[k].dot(&carried) + coupled[k].dot(&turned.angular));
+                by_velocity[(k, j)] = coupled[k].dot(&w.angular) + inertial[k].dot(&own);
             }
+            if j == 0 {
+                continue;
+            }
+            let (inertia, coupling) = &composites[j];
+            let position = w.cross_force(&self.transmitted[j]) - inertia.apply(&carried) - coupling.apply(&turned);
+            let velocity = coupling.apply(&w) + inertia.apply(&own);
             for k in 0..j {
-                by_position[(k, j)] = position_sum.dot(&self.subspaces[k]);
-                by_velocity[(k, j)] = velocity_sum.dot(&self.subspaces[k]);
+                by_position[(k, j)] = position.dot(&self.subspaces[k]);
+                by_velocity[(k, j)] = velocity.dot(&self.subspaces[k]);
             }
         }
         (by_position, by_velocity)
+    }
+
+    /// Body `i`'s coupling `Bᵢ(u) = Iᵢ (u × vᵢ) + u ×* hᵢ + vᵢ ×* Iᵢ u` ([`Coupling`]). With
+    /// `vᵢ = [ω; ν]`, `Iᵢ` of mass `m`, first moment `c` and rotational inertia `Ī`, and
+    /// `hᵢ = [n; f]`, the `u = [0; ν_u]` part cancels (`f = m ν − c × ω`) and what is left is
+    /// `Bᵢ(u) = [A ω_u; −2 f × ω_u]`, `A = [ω]× Ī − Ī [ω]× − (c νᵀ + ν cᵀ) + 2 (c · ν) 1 − [n]×`
+    /// (from `[a]× [b]× = b aᵀ − (a · b) 1`).
+    fn coupling(&self, i: usize) -> Coupling<T> {
+        let (inertia, velocity, momentum) = (&self.inertias[i], &self.velocities[i], &self.momenta[i]);
+        let (c, nu) = (&inertia.first_moment, &velocity.linear);
+        let spin = cross_matrix(&velocity.angular);
+        let shift = c * nu.transpose() + nu * c.transpose() - Matrix3::from_diagonal_element(c.dot(nu) * T::from(2.0));
+        Coupling {
+            angular: spin * inertia.rotational - inertia.rotational * spin - shift - cross_matrix(&momentum.angular),
+            momentum: momentum.linear,
+        }
     }
 }
 

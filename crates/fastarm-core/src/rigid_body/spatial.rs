@@ -13,7 +13,7 @@ use nalgebra::{Matrix3, SVector, Vector3};
 use crate::scalar::Real;
 
 /// `[v]×`, the 3x3 matrix of the cross product `v × ·`.
-fn cross_matrix<T: Real>(v: &Vector3<T>) -> Matrix3<T> {
+pub(super) fn cross_matrix<T: Real>(v: &Vector3<T>) -> Matrix3<T> {
     let zero = T::zero();
     Matrix3::new(zero, -v[2], v[1], v[2], zero, -v[0], -v[1], v[0], zero)
 }

@@ -181,9 +181,10 @@ impl<const N: usize, const NX: usize, const NZ: usize, const NY: usize> ElasticA
                 + joint.damping * (tangent[(3 * N + i, j)] - tangent[(2 * N + i, j)])
         });
         let link = links.by_position * rows(0) + links.by_velocity * rows(2) + links.by_torque * torque_rate;
+        // One slope per rotor, not one per tangent column: each costs a `tanh`.
+        let slopes: [f64; N] = std::array::from_fn(|i| self.joints[i].drive.friction_slope(x[3 * N + i]));
         let motor = SMatrix::<f64, N, NX>::from_fn(|i, j| {
-            let drive = &self.joints[i].drive;
-            -(torque_rate[(i, j)] + drive.friction_slope(x[3 * N + i]) * tangent[(3 * N + i, j)]) / drive.rotor_inertia
+            -(torque_rate[(i, j)] + slopes[i] * tangent[(3 * N + i, j)]) / self.joints[i].drive.rotor_inertia
         });
         derivative.fixed_rows_mut::<N>(0).copy_from(&rows(2));
         derivative.fixed_rows_mut::<N>(N).copy_from(&rows(3));

@@ -122,9 +122,11 @@ impl<const N: usize, const NX: usize, const NZ: usize, const NY: usize> RigidArm
         let drive = self.drive_torque(x, u);
         let armature = SVector::from_fn(|i, _| self.drives[i].rotor_inertia);
         let links = forward_dynamics_derivatives(&self.chain, &q, &dq, &drive, &armature);
+        // One slope per joint, not one per tangent column: each costs a `tanh`.
+        let slopes: [f64; N] = std::array::from_fn(|i| self.drives[i].friction_slope(dq[i]));
         let drive_rate = SMatrix::<f64, N, NX>::from_fn(|i, j| {
             let disturbance = if Self::DISTURBED { tangent[(2 * N + i, j)] } else { 0.0 };
-            disturbance - self.drives[i].friction_slope(dq[i]) * tangent[(N + i, j)]
+            disturbance - slopes[i] * tangent[(N + i, j)]
         });
         let (positions, velocities) = (tangent.fixed_rows::<N>(0), tangent.fixed_rows::<N>(N));
         let link = links.by_position * positions + links.by_velocity * velocities + links.by_torque * drive_rate;
