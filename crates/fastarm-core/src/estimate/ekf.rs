@@ -3,12 +3,14 @@
 //! iterated EKF, whose update relinearises the measurement at its own estimate (Gauss–Newton
 //! on the update's MAP cost; Bell & Cathey 1993).
 
+use std::sync::Arc;
+
 use nalgebra::{SMatrix, SVector};
 
 use crate::error::{Error, EstimationError};
 use crate::estimate::measurement::{
     Correction, GateMemory, MeasurementMask, UpdateReport, correction, covariance_times_transpose, product_over,
-    sensitivity_times,
+    sensitivity_times, sensitivity_times_diagonal,
 };
 use crate::estimate::repair::Repair;
 use crate::estimate::settings::{FilterSettings, ValidatedSettings};
@@ -17,7 +19,8 @@ use crate::estimate::symmetric::{
     propagate_covariance, require_finite_and_symmetric, require_finite_vector, symmetrise,
 };
 use crate::estimate::{
-    Diagnostics, Estimate, Filter, check_finite_result, check_finite_vector_result, check_prediction_arguments,
+    Deviations, Diagnostics, Estimate, Filter, check_finite_result, check_finite_vector_result,
+    check_prediction_arguments,
 };
 use crate::integrate::measurement_jacobian;
 use crate::model::{Model, Outputs};
@@ -26,7 +29,7 @@ use crate::model::{Model, Outputs};
 /// (3.3)-(3.4)).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ExtendedKalmanFilter<const NX: usize, const NZ: usize> {
-    settings: ValidatedSettings<NX, NZ>,
+    settings: Arc<ValidatedSettings<NX, NZ>>,
     iteration: Iteration,
     state: SVector<f64, NX>,
     covariance: SMatrix<f64, NX, NX>,
@@ -44,7 +47,7 @@ impl<const NX: usize, const NZ: usize> ExtendedKalmanFilter<NX, NZ> {
     /// asymmetric covariance, P₀ or R not positive definite, Q not positive semi-definite, or
     /// invalid repair-policy parameters.
     pub fn new(settings: FilterSettings<NX, NZ>) -> Result<Self, Error> {
-        let settings = ValidatedSettings::new(&settings)?;
+        let settings = Arc::new(ValidatedSettings::new(&settings)?);
         Ok(Self {
             iteration: Iteration::ONCE,
             state: settings.settings.initial_state,
@@ -284,6 +287,23 @@ impl<const NX: usize, const NU: usize, const NZ: usize> Filter<NX, NU, NZ> for E
         let covariance = symmetrise(&sensitivity_times(&sensitivity, &cross));
         check_finite_result("EKF output moments", &mean, &covariance)?;
         Ok(Moments { mean, covariance, repair: None })
+    }
+
+    /// [`Filter::output_moments`]' mean and standard deviations without the off-diagonal of
+    /// `G P Gᵀ`: `P_y,ii = gᵢᵀ (P Gᵀ)ᵢ`, summed as there, so the same numbers (49 sums instead
+    /// of 49² on an elastic 7-joint arm).
+    fn output_deviations<O: Outputs<NX, NU, NY>, const NY: usize>(
+        &self,
+        model: &O,
+        input: &SVector<f64, NU>,
+    ) -> Result<Deviations<NY>, Error> {
+        require_finite_vector("input u", input)?;
+        let (mean, sensitivity) = model.output_jacobian(&self.state, input);
+        let cross = covariance_times_transpose(&self.covariance, &sensitivity);
+        let variances = sensitivity_times_diagonal(&sensitivity, &cross);
+        check_finite_vector_result("EKF output moments", "output", &mean)?;
+        check_finite_vector_result("EKF output moments", "output variance", &variances)?;
+        Ok(Deviations { mean, standard_deviations: variances.map(|v| v.max(0.0).sqrt()), repair: None })
     }
 
     /// `ȳ = g(x̂, u)`.

@@ -265,12 +265,12 @@ where
             // when the covariance is its own, so the moments must not depend on the rows before.
             let mut filter = self.filter.clone();
             filter.set_estimate(&estimate.state, &estimate.covariance).map_err(at_row)?;
-            let moments = filter.output_moments(&self.model, input).map_err(at_row)?;
-            repairs.record(moments.repair);
+            let outputs = filter.output_deviations(&self.model, input).map_err(at_row)?;
+            repairs.record(outputs.repair);
             out.states[k * NX..(k + 1) * NX].copy_from_slice(estimate.state.as_slice());
             out.state_std[k * NX..(k + 1) * NX].copy_from_slice(standard_deviations(&estimate.covariance).as_slice());
-            out.outputs[k * NY..(k + 1) * NY].copy_from_slice(moments.mean.as_slice());
-            out.output_std[k * NY..(k + 1) * NY].copy_from_slice(standard_deviations(&moments.covariance).as_slice());
+            out.outputs[k * NY..(k + 1) * NY].copy_from_slice(outputs.mean.as_slice());
+            out.output_std[k * NY..(k + 1) * NY].copy_from_slice(outputs.standard_deviations.as_slice());
         }
         Ok(repairs)
     }
@@ -610,10 +610,10 @@ where
     fn outputs_to(&self, mean: &mut [f64], std: Option<&mut [f64]>) -> Result<Option<Repair>, Error> {
         match std {
             Some(std) => {
-                let moments = self.output_moments()?;
-                copy_to("output", &moments.mean, mean)?;
-                copy_to("output standard deviation", &standard_deviations(&moments.covariance), std)?;
-                Ok(moments.repair)
+                let outputs = self.filter.output_deviations(&self.model, &self.last_row()?.input)?;
+                copy_to("output", &outputs.mean, mean)?;
+                copy_to("output standard deviation", &outputs.standard_deviations, std)?;
+                Ok(outputs.repair)
             }
             None => {
                 let (values, repair) = self.output_mean()?;

@@ -233,19 +233,52 @@ pub(crate) fn sensitivity_times<const NX: usize, const NZ: usize>(
 ) -> SMatrix<f64, NZ, NZ> {
     let mut product = SMatrix::<f64, NZ, NZ>::zeros();
     for i in 0..NZ {
-        let mut terms = [(0, 0.0); NX];
-        let mut count = 0;
-        for (k, &weight) in sensitivity.row(i).iter().enumerate() {
-            if weight != 0.0 {
-                terms[count] = (k, weight);
-                count += 1;
-            }
+        let (terms, count) = non_zeros(sensitivity, i);
+        if count == 0 {
+            continue;
         }
         for j in 0..NZ {
-            product[(i, j)] = terms[..count].iter().fold(0.0, |sum, &(k, weight)| sum + weight * cross[(k, j)]);
+            product[(i, j)] = weighted_sum(&terms[..count], cross, j);
         }
     }
     product
+}
+
+/// The diagonal of [`sensitivity_times`], entry for entry the same numbers, at `NZ` sums
+/// instead of `NZ²`: the variances `G P Gᵀ` gives to the outputs one at a time.
+pub(crate) fn sensitivity_times_diagonal<const NX: usize, const NZ: usize>(
+    sensitivity: &SMatrix<f64, NZ, NX>,
+    cross: &SMatrix<f64, NX, NZ>,
+) -> SVector<f64, NZ> {
+    SVector::from_fn(|i, _| {
+        let (terms, count) = non_zeros(sensitivity, i);
+        weighted_sum(&terms[..count], cross, i)
+    })
+}
+
+/// The non-zero entries `(k, H_ik)` of row `i`, in column order, and their count.
+fn non_zeros<const NX: usize, const NZ: usize>(
+    sensitivity: &SMatrix<f64, NZ, NX>,
+    i: usize,
+) -> ([(usize, f64); NX], usize) {
+    let mut terms = [(0, 0.0); NX];
+    let mut count = 0;
+    for (k, &weight) in sensitivity.row(i).iter().enumerate() {
+        if weight != 0.0 {
+            terms[count] = (k, weight);
+            count += 1;
+        }
+    }
+    (terms, count)
+}
+
+/// `Σ H_ik C_kj` over a row's non-zeros, in their order.
+fn weighted_sum<const NX: usize, const NZ: usize>(
+    terms: &[(usize, f64)],
+    cross: &SMatrix<f64, NX, NZ>,
+    j: usize,
+) -> f64 {
+    terms.iter().fold(0.0, |sum, &(k, weight)| sum + weight * cross[(k, j)])
 }
 
 /// `A B = Σ_l A[:, l] B[l, :]` over the `l` where `used(l)`: the products with a gain whose

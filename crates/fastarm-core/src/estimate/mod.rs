@@ -54,6 +54,7 @@ pub use ukf_additive::AdditiveUnscentedKalmanFilter;
 pub use ukf_square_root::{AdditiveSquareRootUnscentedKalmanFilter, SquareRootUnscentedKalmanFilter};
 
 use crate::error::{Error, EstimationError};
+use crate::estimate::engine::standard_deviations;
 use crate::model::{Model, Outputs};
 
 /// What every filter holds: the current estimate and its diagnostics. Separate from [`Filter`]
@@ -129,6 +130,27 @@ pub trait Filter<const NX: usize, const NU: usize, const NZ: usize>: Estimate<NX
         input: &SVector<f64, NU>,
     ) -> Result<Moments<NY>, Error>;
 
+    /// The mean of [`Filter::output_moments`] and the standard deviations of its covariance's
+    /// diagonal (`√P_y,ii`, negative rounding clamped to 0), for callers that need no
+    /// cross-covariance (the estimate's `_std` columns): the same numbers, for less work where
+    /// the filter can skip the off-diagonal (the EKF); with the repair, as in
+    /// [`Moments::repair`].
+    ///
+    /// # Errors
+    /// As [`Filter::output_moments`].
+    fn output_deviations<M: Outputs<NX, NU, NY>, const NY: usize>(
+        &self,
+        model: &M,
+        input: &SVector<f64, NU>,
+    ) -> Result<Deviations<NY>, Error> {
+        let moments = self.output_moments(model, input)?;
+        Ok(Deviations {
+            mean: moments.mean,
+            standard_deviations: standard_deviations(&moments.covariance),
+            repair: moments.repair,
+        })
+    }
+
     /// The mean of [`Filter::output_moments`] without the covariance, for callers that need
     /// only the estimate (the Monte Carlo RMSE): the same numbers, for less work; with it the
     /// repair of the state covariance it needed, as in [`Moments::repair`].
@@ -140,6 +162,17 @@ pub trait Filter<const NX: usize, const NU: usize, const NZ: usize>: Estimate<NX
         model: &M,
         input: &SVector<f64, NU>,
     ) -> Result<(SVector<f64, NY>, Option<Repair>), Error>;
+}
+
+/// The outputs' mean and standard deviations, [`Filter::output_deviations`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Deviations<const N: usize> {
+    /// Mean, as in [`Moments::mean`].
+    pub mean: SVector<f64, N>,
+    /// `√Pᵢᵢ` of the covariance, negative rounding clamped to 0.
+    pub standard_deviations: SVector<f64, N>,
+    /// The repair of the state covariance needed, as in [`Moments::repair`].
+    pub repair: Option<Repair>,
 }
 
 /// How often one kind of repair was made, and the largest of them.

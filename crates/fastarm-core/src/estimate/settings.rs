@@ -70,7 +70,10 @@ impl<const NX: usize, const NZ: usize> FilterSettings<NX, NZ> {
     }
 }
 
-/// Settings after validation, with the factors the unscented filters reuse every step.
+/// Settings after validation, with the factors the unscented filters reuse every step. The
+/// filters hold them behind an `Arc`: they never change after construction, and the engine
+/// copies its filter at every step (to commit it only if the whole step succeeds), which would
+/// otherwise copy these matrices too (39 kB on the elastic Panda, NX = 28, NZ = 35).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct ValidatedSettings<const NX: usize, const NZ: usize> {
     /// The settings, covariances symmetrised.

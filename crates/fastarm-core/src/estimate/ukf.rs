@@ -6,6 +6,8 @@
 //! sigma-point count `S` are extra const parameters, checked at compile time when a filter is
 //! built; the registry ([`crate::estimate::registry`]) spells them out for every model.
 
+use std::sync::Arc;
+
 use nalgebra::{SMatrix, SVector};
 
 use crate::error::Error;
@@ -22,7 +24,7 @@ use crate::model::{Model, Outputs};
 /// augmented dimension `L = 2 NX + NZ` and `S = 2 L + 1` sigma points.
 #[derive(Debug, Clone, PartialEq)]
 pub struct UnscentedKalmanFilter<const NX: usize, const NZ: usize, const L: usize, const S: usize> {
-    settings: ValidatedSettings<NX, NZ>,
+    settings: Arc<ValidatedSettings<NX, NZ>>,
     scaling: UnscentedScaling,
     weights: SigmaWeights,
     state: SVector<f64, NX>,
@@ -48,7 +50,7 @@ impl<const NX: usize, const NZ: usize, const L: usize, const S: usize> Unscented
     /// As [`crate::estimate::AdditiveUnscentedKalmanFilter::new`]; κ is checked against `L`.
     pub fn new(settings: FilterSettings<NX, NZ>, scaling: UnscentedScaling) -> Result<Self, Error> {
         let () = Self::SIZES_AGREE;
-        let settings = ValidatedSettings::new(&settings)?;
+        let settings = Arc::new(ValidatedSettings::new(&settings)?);
         let weights = scaling.weights(L)?;
         Ok(Self {
             state: settings.settings.initial_state,

@@ -6,6 +6,8 @@
 //! const parameter, checked at compile time when a filter is built; the registry
 //! ([`crate::estimate::registry`]) spells it out for every model.
 
+use std::sync::Arc;
+
 use nalgebra::{SMatrix, SVector};
 
 use crate::error::Error;
@@ -22,7 +24,7 @@ use crate::model::{Model, Outputs};
 /// `S = 2 NX + 1` sigma points.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AdditiveUnscentedKalmanFilter<const NX: usize, const NZ: usize, const S: usize> {
-    settings: ValidatedSettings<NX, NZ>,
+    settings: Arc<ValidatedSettings<NX, NZ>>,
     scaling: UnscentedScaling,
     weights: SigmaWeights,
     state: SVector<f64, NX>,
@@ -44,7 +46,7 @@ impl<const NX: usize, const NZ: usize, const S: usize> AdditiveUnscentedKalmanFi
     /// [`crate::estimate::ExtendedKalmanFilter::new`]), or an invalid α, β, κ.
     pub fn new(settings: FilterSettings<NX, NZ>, scaling: UnscentedScaling) -> Result<Self, Error> {
         let () = Self::SIZES_AGREE;
-        let settings = ValidatedSettings::new(&settings)?;
+        let settings = Arc::new(ValidatedSettings::new(&settings)?);
         let weights = scaling.weights(NX)?;
         Ok(Self {
             state: settings.settings.initial_state,

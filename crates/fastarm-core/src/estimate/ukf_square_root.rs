@@ -45,6 +45,8 @@
 //! covariance given by [`Estimate::set_estimate`] is factorised at the next step under the
 //! repair policy (counted), as the plain filters do.
 
+use std::sync::Arc;
+
 use nalgebra::{SMatrix, SVector};
 
 use crate::error::{Error, EstimationError};
@@ -373,7 +375,7 @@ fn square_root_update<const NX: usize, const NZ: usize, const S: usize>(
 /// `[E (4.5)-(4.9)]` ([`crate::estimate::UnscentedKalmanFilter`]) propagating `√P` (module docs).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SquareRootUnscentedKalmanFilter<const NX: usize, const NZ: usize, const L: usize, const S: usize> {
-    settings: ValidatedSettings<NX, NZ>,
+    settings: Arc<ValidatedSettings<NX, NZ>>,
     scaling: UnscentedScaling,
     weights: SigmaWeights,
     state: SVector<f64, NX>,
@@ -404,7 +406,7 @@ impl<const NX: usize, const NZ: usize, const L: usize, const S: usize> SquareRoo
     /// As [`crate::estimate::UnscentedKalmanFilter::new`].
     pub fn new(settings: FilterSettings<NX, NZ>, scaling: UnscentedScaling) -> Result<Self, Error> {
         let () = Self::SIZES_AGREE;
-        let settings = ValidatedSettings::new(&settings)?;
+        let settings = Arc::new(ValidatedSettings::new(&settings)?);
         let weights = scaling.weights(L)?;
         Ok(Self {
             state: settings.settings.initial_state,
@@ -628,7 +630,7 @@ impl<const NX: usize, const NZ: usize, const L: usize, const S: usize> Estimate<
 /// `√P` (module docs).
 #[derive(Debug, Clone, PartialEq)]
 pub struct AdditiveSquareRootUnscentedKalmanFilter<const NX: usize, const NZ: usize, const S: usize> {
-    settings: ValidatedSettings<NX, NZ>,
+    settings: Arc<ValidatedSettings<NX, NZ>>,
     scaling: UnscentedScaling,
     weights: SigmaWeights,
     state: SVector<f64, NX>,
@@ -653,7 +655,7 @@ impl<const NX: usize, const NZ: usize, const S: usize> AdditiveSquareRootUnscent
     /// As [`crate::estimate::AdditiveUnscentedKalmanFilter::new`].
     pub fn new(settings: FilterSettings<NX, NZ>, scaling: UnscentedScaling) -> Result<Self, Error> {
         let () = Self::SIZES_AGREE;
-        let settings = ValidatedSettings::new(&settings)?;
+        let settings = Arc::new(ValidatedSettings::new(&settings)?);
         let weights = scaling.weights(NX)?;
         Ok(Self {
             state: settings.settings.initial_state,

@@ -262,7 +262,8 @@ fn output_moments_of_the_consistent_model_carry_acceleration_uncertainty() {
     assert!(relative < 1e-2, "EKF and UKF output covariances differ by {relative:e}");
 }
 
-/// `output_mean` is `output_moments`' mean, bit for bit, after a run of `filter`.
+/// `output_mean` is `output_moments`' mean, and `output_deviations` its mean and the square roots
+/// of its covariance's diagonal, bit for bit, after a run of `filter`.
 fn assert_output_mean_is_the_moments_mean<F: Filter<8, 2, 4> + Clone>(filter: F) {
     let model = FiveBarConsistent::default();
     let s = scenario(1);
@@ -273,10 +274,14 @@ fn assert_output_mean_is_the_moments_mean<F: Filter<8, 2, 4> + Clone>(filter: F)
     let (mean, repair) = estimator.output_mean().unwrap();
     let moments = estimator.output_moments().unwrap();
     assert_eq!((mean, repair), (moments.mean, moments.repair));
+    let input = estimator.last().unwrap().input;
+    let outputs = estimator.filter().output_deviations(estimator.model(), &input).unwrap();
+    let expected = moments.covariance.diagonal().map(|v| v.max(0.0).sqrt());
+    assert_eq!((outputs.mean, outputs.standard_deviations, outputs.repair), (moments.mean, expected, moments.repair));
 }
 
 #[test]
-fn output_mean_is_the_mean_of_the_output_moments() {
+fn output_mean_and_deviations_are_those_of_the_output_moments() {
     let settings = consistent_settings();
     assert_output_mean_is_the_moments_mean(ConsistentExtendedKalmanFilter::new(settings).unwrap());
     assert_output_mean_is_the_moments_mean(
