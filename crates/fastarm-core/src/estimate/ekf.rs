@@ -8,6 +8,7 @@ use std::sync::Arc;
 use nalgebra::{SMatrix, SVector};
 
 use crate::error::{Error, EstimationError};
+use crate::estimate::engine::square_roots;
 use crate::estimate::measurement::{
     Correction, GateMemory, MeasurementMask, UpdateReport, correction, covariance_times_transpose, product_over,
     sensitivity_times, sensitivity_times_diagonal,
@@ -133,6 +134,26 @@ impl<const NX: usize, const NZ: usize> ExtendedKalmanFilter<NX, NZ> {
         let (state, covariance, _) = self.corrected(&sensitivity, &innovation, noise, mask, diagnostics)?;
         Ok((state, covariance))
     }
+
+    /// What both [`Filter::output_moments`] and [`Filter::output_deviations`] are made of: the
+    /// outputs, their Jacobian `G` and the cross-covariance `P Gᵀ` at the estimate.
+    fn linearised_outputs<O: Outputs<NX, NU, NY>, const NU: usize, const NY: usize>(
+        &self,
+        model: &O,
+        input: &SVector<f64, NU>,
+    ) -> Result<LinearisedOutputs<NX, NY>, Error> {
+        require_finite_vector("input u", input)?;
+        let (mean, sensitivity) = model.output_jacobian(&self.state, input);
+        let cross = covariance_times_transpose(&self.covariance, &sensitivity);
+        Ok(LinearisedOutputs { mean, sensitivity, cross })
+    }
+}
+
+/// The outputs `g(x̂, u)`, their Jacobian `G` and the cross-covariance `P Gᵀ`.
+struct LinearisedOutputs<const NX: usize, const NY: usize> {
+    mean: SVector<f64, NY>,
+    sensitivity: SMatrix<f64, NY, NX>,
+    cross: SMatrix<f64, NX, NY>,
 }
 
 /// How the iterated EKF iterates its update: at most `max_iterations` linearisations, stopping
@@ -281,9 +302,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> Filter<NX, NU, NZ> for E
         model: &O,
         input: &SVector<f64, NU>,
     ) -> Result<Moments<NY>, Error> {
-        require_finite_vector("input u", input)?;
-        let (mean, sensitivity) = model.output_jacobian(&self.state, input);
-        let cross = covariance_times_transpose(&self.covariance, &sensitivity);
+        let LinearisedOutputs { mean, sensitivity, cross } = self.linearised_outputs(model, input)?;
         let covariance = symmetrise(&sensitivity_times(&sensitivity, &cross));
         check_finite_result("EKF output moments", &mean, &covariance)?;
         Ok(Moments { mean, covariance, repair: None })
@@ -297,13 +316,11 @@ impl<const NX: usize, const NU: usize, const NZ: usize> Filter<NX, NU, NZ> for E
         model: &O,
         input: &SVector<f64, NU>,
     ) -> Result<Deviations<NY>, Error> {
-        require_finite_vector("input u", input)?;
-        let (mean, sensitivity) = model.output_jacobian(&self.state, input);
-        let cross = covariance_times_transpose(&self.covariance, &sensitivity);
+        let LinearisedOutputs { mean, sensitivity, cross } = self.linearised_outputs(model, input)?;
         let variances = sensitivity_times_diagonal(&sensitivity, &cross);
         check_finite_vector_result("EKF output moments", "output", &mean)?;
         check_finite_vector_result("EKF output moments", "output variance", &variances)?;
-        Ok(Deviations { mean, standard_deviations: variances.map(|v| v.max(0.0).sqrt()), repair: None })
+        Ok(Deviations { mean, standard_deviations: square_roots(&variances), repair: None })
     }
 
     /// `ȳ = g(x̂, u)`.

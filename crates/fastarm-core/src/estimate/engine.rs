@@ -16,7 +16,7 @@ use nalgebra::{SMatrix, SVector};
 use crate::error::{Error, EstimationError};
 use crate::estimate::smoother::{ForwardRow, Gaussian, smooth, smooth_segment};
 use crate::estimate::stuck::{StuckDetection, StuckMonitor};
-use crate::estimate::{Diagnostics, Filter, Moments, Repair, RepairRecord, UpdateReport};
+use crate::estimate::{Deviations, Diagnostics, Filter, Moments, Repair, RepairRecord, UpdateReport};
 use crate::model::{Model, Outputs, Quantity};
 use crate::sim::closed_loop::StateSource;
 
@@ -175,6 +175,15 @@ where
     /// [`EstimationError::Input`] before the first row; as [`Filter::output_moments`].
     pub fn output_moments(&self) -> Result<Moments<NY>, Error> {
         self.filter.output_moments(&self.model, &self.last_row()?.input)
+    }
+
+    /// The mean of [`Estimator::output_moments`] and the standard deviations on its diagonal,
+    /// for less work ([`Filter::output_deviations`]).
+    ///
+    /// # Errors
+    /// As [`Estimator::output_moments`].
+    pub fn output_deviations(&self) -> Result<Deviations<NY>, Error> {
+        self.filter.output_deviations(&self.model, &self.last_row()?.input)
     }
 
     /// The mean of [`Estimator::output_moments`] alone, and the repair it needed.
@@ -610,7 +619,7 @@ where
     fn outputs_to(&self, mean: &mut [f64], std: Option<&mut [f64]>) -> Result<Option<Repair>, Error> {
         match std {
             Some(std) => {
-                let outputs = self.filter.output_deviations(&self.model, &self.last_row()?.input)?;
+                let outputs = self.output_deviations()?;
                 copy_to("output", &outputs.mean, mean)?;
                 copy_to("output standard deviation", &outputs.standard_deviations, std)?;
                 Ok(outputs.repair)
@@ -733,7 +742,12 @@ fn summary<const NU: usize, const NZ: usize>(row: &Row<NU, NZ>) -> StepSummary {
 
 /// The square roots of a covariance's diagonal (negative rounding clamped to 0).
 pub fn standard_deviations<const N: usize>(covariance: &SMatrix<f64, N, N>) -> SVector<f64, N> {
-    covariance.diagonal().map(|v| v.max(0.0).sqrt())
+    square_roots(&covariance.diagonal())
+}
+
+/// The square roots of variances, negative rounding clamped to 0.
+pub(crate) fn square_roots<const N: usize>(variances: &SVector<f64, N>) -> SVector<f64, N> {
+    variances.map(|v| v.max(0.0).sqrt())
 }
 
 fn vector_of<const N: usize>(name: &str, values: &[f64]) -> Result<SVector<f64, N>, Error> {

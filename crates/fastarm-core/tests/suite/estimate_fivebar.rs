@@ -274,8 +274,7 @@ fn assert_output_mean_is_the_moments_mean<F: Filter<8, 2, 4> + Clone>(filter: F)
     let (mean, repair) = estimator.output_mean().unwrap();
     let moments = estimator.output_moments().unwrap();
     assert_eq!((mean, repair), (moments.mean, moments.repair));
-    let input = estimator.last().unwrap().input;
-    let outputs = estimator.filter().output_deviations(estimator.model(), &input).unwrap();
+    let outputs = estimator.output_deviations().unwrap();
     let expected = moments.covariance.diagonal().map(|v| v.max(0.0).sqrt());
     assert_eq!((outputs.mean, outputs.standard_deviations, outputs.repair), (moments.mean, expected, moments.repair));
 }
