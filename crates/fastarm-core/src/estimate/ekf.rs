@@ -10,8 +10,8 @@ use nalgebra::{SMatrix, SVector};
 use crate::error::{Error, EstimationError};
 use crate::estimate::engine::square_roots;
 use crate::estimate::measurement::{
-    Correction, GateMemory, MeasurementMask, UpdateReport, correction, covariance_times_transpose, product_over,
-    sensitivity_times, sensitivity_times_diagonal,
+    Correction, GateMemory, MeasurementMask, UpdateReport, correction, covariance_times_transpose, gain_times_column,
+    sensitivity_times, sensitivity_times_diagonal, used_indices,
 };
 use crate::estimate::repair::Repair;
 use crate::estimate::settings::{FilterSettings, ValidatedSettings};
@@ -83,12 +83,14 @@ impl<const NX: usize, const NZ: usize> ExtendedKalmanFilter<NX, NZ> {
     ///
     /// ```text
     /// C = P⁻ Hᵀ,  S = H C + R',  K = C S⁻¹,  x̂ = x̂⁻ + K ν
-    /// P = (I − K H) P⁻ (I − K H)ᵀ + K R' Kᵀ = P⁻ − K Cᵀ − C Kᵀ + K S Kᵀ
-    ///   = P⁻ + K (S Kᵀ − Cᵀ) − C Kᵀ
+    /// P = (I − K H) P⁻ (I − K H)ᵀ + K R' Kᵀ = P⁻ − K Cᵀ − C Kᵀ + K S Kᵀ = P⁻ + (X + Xᵀ),
+    /// X = (½ K S − C) Kᵀ
     /// ```
     ///
     /// The Joseph form multiplied out holds for any K, so a gain from a repaired S still gets
-    /// its true covariance, at the cost of products with K only.
+    /// its true covariance, at one `NX × NX` product over the used measurements. `X + Xᵀ` is
+    /// symmetric to the last bit, and so is `P⁻` (symmetrised by the prediction or by
+    /// [`Estimate::set_estimate`]), hence `P` too.
     fn corrected(
         &self,
         sensitivity: &SMatrix<f64, NZ, NX>,
@@ -98,20 +100,17 @@ impl<const NX: usize, const NZ: usize> ExtendedKalmanFilter<NX, NZ> {
         diagnostics: &mut Diagnostics,
     ) -> Result<(SVector<f64, NX>, SMatrix<f64, NX, NX>, Correction<NX, NZ>), Error> {
         let cross = covariance_times_transpose(&self.covariance, sensitivity);
-        let innovation_covariance = symmetrise(&(sensitivity_times(sensitivity, &cross) + noise));
+        let mut innovation_covariance = sensitivity_times(sensitivity, &cross);
+        innovation_covariance += noise;
         let gain =
             correction(&cross, &innovation_covariance, innovation, &mask.available, &self.settings.settings.repair)?;
         diagnostics.innovation_covariance.record(gain.repair);
-        let k = gain.gain;
-        let state = self.state + k * innovation;
-        // P⁻ − K Cᵀ − C Kᵀ + K S Kᵀ = P⁻ + K (S Kᵀ − Cᵀ) − C Kᵀ: one product with K fewer. The
-        // gain's columns for missing measurements are zero: the products skip them.
-        let used = &mask.available;
-        let k_transposed = k.transpose();
-        let residual = product_over(&innovation_covariance, &k_transposed, used) - cross.transpose();
-        let covariance = symmetrise(
-            &(self.covariance + product_over(&k, &residual, used) - product_over(&cross, &k_transposed, used)),
-        );
+        let state = self.state + gain.gain * innovation;
+        let spread = joseph_spread(&gain.gain, &innovation_covariance, &cross, &mask.available);
+        // In place, as (Xᵀ + X) + P⁻: entries (i, j) and (j, i) add the same two numbers.
+        let mut covariance = spread.transpose();
+        covariance += spread;
+        covariance += self.covariance;
         Ok((state, covariance, gain))
     }
 
@@ -147,6 +146,25 @@ impl<const NX: usize, const NZ: usize> ExtendedKalmanFilter<NX, NZ> {
         let cross = covariance_times_transpose(&self.covariance, &sensitivity);
         Ok(LinearisedOutputs { mean, sensitivity, cross })
     }
+}
+
+/// `X = (½ K S − C) Kᵀ` of [`ExtendedKalmanFilter::corrected`], summed over the used columns
+/// of `K` alone (those of missing or rejected measurements are zero): `m` rank-one updates for
+/// `m` used measurements.
+fn joseph_spread<const NX: usize, const NZ: usize>(
+    gain: &SMatrix<f64, NX, NZ>,
+    innovation_covariance: &SMatrix<f64, NZ, NZ>,
+    cross: &SMatrix<f64, NX, NZ>,
+    available: &[bool; NZ],
+) -> SMatrix<f64, NX, NX> {
+    let (rows, count) = used_indices(available);
+    let used = &rows[..count];
+    let mut spread = SMatrix::<f64, NX, NX>::zeros();
+    for &a in used {
+        let column = gain_times_column(gain, innovation_covariance, used, a) * 0.5 - cross.column(a);
+        spread.ger(1.0, &column, &gain.column(a), 1.0);
+    }
+    spread
 }
 
 /// The outputs `g(x̂, u)`, their Jacobian `G` and the cross-covariance `P Gᵀ`.
@@ -223,7 +241,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> Filter<NX, NU, NZ> for E
     /// K_k  = P⁻_k H_kᵀ S⁻¹                                  [E (3.4)]
     /// x̂_k  = x̂⁻_k + K_k ν                                   [E (3.4)]
     /// P_k  = (I − K_k H_k) P⁻_k (I − K_k H_k)ᵀ + K_k R' K_kᵀ   Joseph form of [E (3.4)]
-    ///      = P⁻_k − K_k Cᵀ − C K_kᵀ + K_k S K_kᵀ,   C = P⁻_k H_kᵀ, as computed
+    ///      = P⁻_k + (X + Xᵀ),   X = (½ K_k S − C) K_kᵀ,   C = P⁻_k H_kᵀ, as computed
     /// NIS  = νᵀ S⁻¹ ν
     /// ```
     /// The Joseph form equals (3.4)'s `(I − K H) P⁻` for the optimal gain and holds for any
@@ -246,7 +264,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> Filter<NX, NU, NZ> for E
         let rejected = match &self.settings.settings.innovation_gate {
             Some(gate) => {
                 let cross = covariance_times_transpose(&self.covariance, &sensitivity);
-                let variances = sensitivity_times(&sensitivity, &cross).diagonal()
+                let variances = sensitivity_times_diagonal(&sensitivity, &cross)
                     + self.settings.settings.measurement_noise.diagonal();
                 diagnostics.record_gate(mask.gate(&innovation, &variances, gate, &mut gate_memory))
             }
@@ -303,7 +321,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> Filter<NX, NU, NZ> for E
         input: &SVector<f64, NU>,
     ) -> Result<Moments<NY>, Error> {
         let LinearisedOutputs { mean, sensitivity, cross } = self.linearised_outputs(model, input)?;
-        let covariance = symmetrise(&sensitivity_times(&sensitivity, &cross));
+        let covariance = sensitivity_times(&sensitivity, &cross);
         check_finite_result("EKF output moments", &mean, &covariance)?;
         Ok(Moments { mean, covariance, repair: None })
     }

@@ -11,6 +11,7 @@ use nalgebra::{SMatrix, SVector};
 
 use crate::error::{Error, EstimationError};
 use crate::estimate::repair::{Repair, RepairPolicy, factorise};
+use crate::estimate::sigma_points::column;
 
 /// Which components of a measurement are available.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -224,28 +225,29 @@ pub(crate) fn covariance_times_transpose<const NX: usize, const NZ: usize>(
     product
 }
 
-/// `H C` for the `C` of [`covariance_times_transpose`], skipping the zeros of `H` likewise:
-/// each row of `H` gathers its non-zeros once (none for a missing row, one for a picked-out
-/// state), summed in the order of the dense product.
+/// `H C` for the `C = P Hᵀ` of [`covariance_times_transpose`]: `H P Hᵀ`, symmetric to the last
+/// bit. The lower triangle is computed and mirrored, and the zeros of `H` are skipped: each row
+/// gathers its non-zeros once (none for a missing row, one for a picked-out state), summed in
+/// the order of the dense product, and a row or column of `H` without non-zeros gives zeros.
 pub(crate) fn sensitivity_times<const NX: usize, const NZ: usize>(
     sensitivity: &SMatrix<f64, NZ, NX>,
     cross: &SMatrix<f64, NX, NZ>,
 ) -> SMatrix<f64, NZ, NZ> {
+    let active: [bool; NZ] = std::array::from_fn(|i| sensitivity.row(i).iter().any(|&h| h != 0.0));
     let mut product = SMatrix::<f64, NZ, NZ>::zeros();
-    for i in 0..NZ {
+    for i in (0..NZ).filter(|&i| active[i]) {
         let (terms, count) = non_zeros(sensitivity, i);
-        if count == 0 {
-            continue;
-        }
-        for j in 0..NZ {
-            product[(i, j)] = weighted_sum(&terms[..count], cross, j);
+        for j in (0..=i).filter(|&j| active[j]) {
+            let entry = weighted_sum(&terms[..count], cross, j);
+            product[(i, j)] = entry;
+            product[(j, i)] = entry;
         }
     }
     product
 }
 
 /// The diagonal of [`sensitivity_times`], entry for entry the same numbers, at `NZ` sums
-/// instead of `NZ²`: the variances `G P Gᵀ` gives to the outputs one at a time.
+/// instead of `NZ (NZ + 1) / 2`: the variances `G P Gᵀ` gives to the outputs one at a time.
 pub(crate) fn sensitivity_times_diagonal<const NX: usize, const NZ: usize>(
     sensitivity: &SMatrix<f64, NZ, NX>,
     cross: &SMatrix<f64, NX, NZ>,
@@ -281,22 +283,55 @@ fn weighted_sum<const NX: usize, const NZ: usize>(
     terms.iter().fold(0.0, |sum, &(k, weight)| sum + weight * cross[(k, j)])
 }
 
-/// `A B = Σ_l A[:, l] B[l, :]` over the `l` where `used(l)`: the products with a gain whose
-/// columns for missing (or rejected) measurements are zero, which the sum skips.
-pub(crate) fn product_over<const R: usize, const L: usize, const C: usize>(
-    a: &SMatrix<f64, R, L>,
-    b: &SMatrix<f64, L, C>,
-    used: &[bool; L],
-) -> SMatrix<f64, R, C> {
-    let mut product = SMatrix::<f64, R, C>::zeros();
-    for j in 0..C {
-        let mut column = SVector::<f64, R>::zeros();
-        for l in (0..L).filter(|&l| used[l]) {
-            column.axpy(b[(l, j)], &a.column(l), 1.0);
+/// `K S Kᵀ` over the used columns of `K` (those of missing or rejected measurements are zero),
+/// symmetric to the last bit: `W = K S` on the `m` used columns, then the lower triangle of
+/// `W Kᵀ`, mirrored (`NX m² + NX² m / 2` multiply-adds).
+pub(crate) fn gain_sandwich<const NX: usize, const NZ: usize>(
+    gain: &SMatrix<f64, NX, NZ>,
+    innovation_covariance: &SMatrix<f64, NZ, NZ>,
+    available: &[bool; NZ],
+) -> SMatrix<f64, NX, NX> {
+    let (rows, count) = used_indices(available);
+    let used = &rows[..count];
+    let mut sandwich = SMatrix::<f64, NX, NX>::zeros();
+    for &a in used {
+        let spread = gain_times_column(gain, innovation_covariance, used, a);
+        for j in 0..NX {
+            let weight = gain[(j, a)];
+            let lower = &mut sandwich.as_mut_slice()[j * NX + j..(j + 1) * NX];
+            lower.iter_mut().zip(&spread.as_slice()[j..]).for_each(|(entry, w)| *entry += w * weight);
         }
-        product.set_column(j, &column);
     }
-    product
+    sandwich.fill_upper_triangle_with_lower_triangle();
+    sandwich
+}
+
+/// Column `a` of `K S`, `Σ_b S[b, a] K[:, b]`, over the `used` columns `b` of `K` (the others
+/// are zero).
+pub(crate) fn gain_times_column<const NX: usize, const NZ: usize>(
+    gain: &SMatrix<f64, NX, NZ>,
+    innovation_covariance: &SMatrix<f64, NZ, NZ>,
+    used: &[usize],
+    a: usize,
+) -> SVector<f64, NX> {
+    let mut column = SVector::<f64, NX>::zeros();
+    for &b in used {
+        column.axpy(innovation_covariance[(b, a)], &gain.column(b), 1.0);
+    }
+    column
+}
+
+/// The indices `i` with `available[i]`, ascending, in the leading entries, and their count.
+pub(crate) fn used_indices<const NZ: usize>(available: &[bool; NZ]) -> ([usize; NZ], usize) {
+    let mut rows = [0; NZ];
+    let mut count = 0;
+    // Branch-free (every index is written, and kept if used): the same loop with a filter
+    // made LLVM's full unrolling take minutes per instantiation (470 s at NZ = 25).
+    for (i, &used) in available.iter().enumerate() {
+        rows[count] = i;
+        count += usize::from(used);
+    }
+    (rows, count)
 }
 
 /// The Kalman gain and what is reported with it.
@@ -371,11 +406,8 @@ impl<const NZ: usize> UsedRows<NZ> {
     /// The factor, or `None` if a pivot is not a positive finite number (the whole matrix then
     /// goes to [`factorise`]).
     fn factorise(matrix: &SMatrix<f64, NZ, NZ>, available: &[bool; NZ]) -> Option<Self> {
-        let mut used = Self { upper: SMatrix::zeros(), rows: [0; NZ], count: 0 };
-        for i in (0..NZ).filter(|&i| available[i]) {
-            used.rows[used.count] = i;
-            used.count += 1;
-        }
+        let (rows, count) = used_indices(available);
+        let mut used = Self { upper: SMatrix::zeros(), rows, count };
         let m = used.count;
         for j in 0..m {
             for i in 0..=j {
@@ -394,27 +426,23 @@ impl<const NZ: usize> UsedRows<NZ> {
     }
 
     /// `K = C S⁻¹` on the used columns, zero on the others: `Y Lᵀ = C_u` forward, then
-    /// `K_u L = Y` backward, a column of `NX` at a time.
+    /// `K_u L = Y` backward, a column of `NX` at a time, in place in the gain's used columns.
     fn gain<const NX: usize>(&self, cross: &SMatrix<f64, NX, NZ>) -> SMatrix<f64, NX, NZ> {
-        let (m, u) = (self.count, &self.upper);
-        let mut solved = SMatrix::<f64, NX, NZ>::zeros();
-        for a in 0..m {
-            let mut column = cross.column(self.rows[a]).into_owned();
-            for b in 0..a {
-                column.axpy(-u[(b, a)], &solved.column(b), 1.0);
-            }
-            solved.set_column(a, &(column / u[(a, a)]));
-        }
-        for a in (0..m).rev() {
-            let mut column = solved.column(a).into_owned();
-            for b in a + 1..m {
-                column.axpy(-u[(a, b)], &solved.column(b), 1.0);
-            }
-            solved.set_column(a, &(column / u[(a, a)]));
-        }
+        let (rows, u) = (&self.rows[..self.count], &self.upper);
         let mut gain = SMatrix::<f64, NX, NZ>::zeros();
-        for a in 0..m {
-            gain.set_column(self.rows[a], &solved.column(a));
+        for (a, &row) in rows.iter().enumerate() {
+            let mut solved = column(cross, row);
+            for (b, &earlier) in rows[..a].iter().enumerate() {
+                solved.axpy(-u[(b, a)], &gain.column(earlier), 1.0);
+            }
+            gain.set_column(row, &(solved / u[(a, a)]));
+        }
+        for (a, &row) in rows.iter().enumerate().rev() {
+            let mut solved = column(&gain, row);
+            for (b, &later) in rows.iter().enumerate().skip(a + 1) {
+                solved.axpy(-u[(a, b)], &gain.column(later), 1.0);
+            }
+            gain.set_column(row, &(solved / u[(a, a)]));
         }
         gain
     }

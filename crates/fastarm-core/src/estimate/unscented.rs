@@ -11,7 +11,7 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::error::Error;
-use crate::estimate::measurement::{GateMemory, MeasurementMask, UpdateReport, correction, product_over};
+use crate::estimate::measurement::{GateMemory, MeasurementMask, UpdateReport, correction, gain_sandwich};
 use crate::estimate::repair::{Repair, RepairPolicy, factorise};
 use crate::estimate::settings::FilterSettings;
 use crate::estimate::sigma_points::{CentredPoints, Moments, SigmaWeights, column, draw, transform};
@@ -157,8 +157,8 @@ pub(crate) fn unscented_update<const NX: usize, const NZ: usize, const S: usize>
     let k = gain.gain;
     // [E (4.8)]; the gain's columns for missing measurements are zero: the products skip them.
     let new_state = state + k * innovation;
-    let spread = product_over(&k, &gain.innovation_covariance, &mask.available);
-    let new_covariance = symmetrise(&(covariance - product_over(&spread, &k.transpose(), &mask.available)));
+    // P⁻ and K S Kᵀ are both symmetric to the last bit, so P is too.
+    let new_covariance = covariance - gain_sandwich(&k, &gain.innovation_covariance, &mask.available);
     check_finite_result("UKF update", &new_state, &new_covariance)?;
     diagnostics.innovation_covariance.record(gain.repair);
     diagnostics.updates += 1;

@@ -259,14 +259,21 @@ impl<T: Real> ArticulatedInertia<T> {
     }
 
     /// `ᴮXᴬᵀ I ᴮXᴬ` in the parent frame A. With `A' = EᵀAE`, `B' = EᵀBE`, `C' = EᵀCE` and
-    /// `R = r×`: `A_A = A' − B'R + R B'ᵀ − R C' R`, `B_A = B' + R C'`, `C_A = C'`.
+    /// `R = r×` (`Rᵀ = −R`): `A_A = A' − Z − Zᵀ − R C' R` with `Z = B'R`, `B_A = B' + R C'`,
+    /// `C_A = C'`. The products with `R` are cross products column by column, `R M = [r × mⱼ]`,
+    /// with `Zᵀ = −R B'ᵀ` and `R C' R = −R (R C')ᵀ` (`C'` symmetric).
     pub fn to_parent(&self, transform: &Transform<T>) -> Self {
         let e = &transform.rotation;
+        let r = &transform.translation;
         let rotate = |m: &Matrix3<T>| e.tr_mul(&(m * e));
+        let turn = |m: &Matrix3<T>| {
+            Matrix3::from_columns(&[r.cross(&m.column(0)), r.cross(&m.column(1)), r.cross(&m.column(2))])
+        };
         let (a, b, c) = (rotate(&self.angular), rotate(&self.coupling), rotate(&self.linear));
-        let r = cross_matrix(&transform.translation);
-        let rc = r * c;
-        Self { angular: a - b * r + r * b.transpose() - rc * r, coupling: b + rc, linear: c }
+        let rc = turn(&c);
+        let z_transposed = -turn(&b.transpose());
+        let rcr = -turn(&rc.transpose());
+        Self { angular: a - z_transposed.transpose() - z_transposed - rcr, coupling: b + rc, linear: c }
     }
 }
 
