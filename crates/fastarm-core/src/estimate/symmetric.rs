@@ -9,7 +9,6 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::error::{Error, EstimationError};
-use crate::estimate::sigma_points::column;
 
 /// `(M + Mᵀ) / 2`: removes the rounding asymmetry of `A P Aᵀ`-type products, which would
 /// otherwise accumulate from step to step.
@@ -36,26 +35,40 @@ pub fn propagate_covariance<const N: usize>(
     driving: usize,
 ) -> SMatrix<f64, N, N> {
     let driving = driving.min(N);
+    // In place, column by column: temporaries and `axpy`'s `β y` would cost as much as the sums.
     let mut product = SMatrix::<f64, N, N>::zeros();
-    for j in 0..N {
-        let mut column = SVector::<f64, N>::zeros();
+    for (j, mut column) in product.column_iter_mut().enumerate() {
         for k in 0..driving {
-            column.axpy(covariance[(k, j)], &transition.column(k), 1.0);
+            let factor = covariance[(k, j)];
+            column.zip_apply(&transition.column(k), |entry, value| *entry += factor * value);
         }
         for i in driving..N {
             column[i] += covariance[(i, j)];
         }
-        product.set_column(j, &column);
     }
     let mut propagated = SMatrix::<f64, N, N>::zeros();
-    for j in 0..N {
-        let mut column = if j >= driving { column(&product, j) } else { SVector::zeros() };
-        for k in 0..driving {
-            column.axpy(transition[(j, k)], &product.column(k), 1.0);
+    for (j, mut column) in propagated.column_iter_mut().enumerate() {
+        if j >= driving {
+            column.copy_from(&product.column(j));
         }
-        propagated.set_column(j, &column);
+        for k in 0..driving {
+            let factor = transition[(j, k)];
+            column.zip_apply(&product.column(k), |entry, value| *entry += factor * value);
+        }
     }
-    symmetrise(&propagated)
+    symmetrise_in_place(&mut propagated);
+    propagated
+}
+
+/// [`symmetrise`] in place: each off-diagonal pair becomes its mean (the diagonal is unchanged).
+fn symmetrise_in_place<const N: usize>(matrix: &mut SMatrix<f64, N, N>) {
+    for j in 0..N {
+        for i in (j + 1)..N {
+            let mean = (matrix[(i, j)] + matrix[(j, i)]) * 0.5;
+            matrix[(i, j)] = mean;
+            matrix[(j, i)] = mean;
+        }
+    }
 }
 
 /// Eigenvalues and orthonormal eigenvectors (as columns) of the symmetric part of `matrix`,

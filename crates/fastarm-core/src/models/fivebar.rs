@@ -244,6 +244,22 @@ struct JointTransition {
     integral_gradients: SMatrix<f64, 2, 4>,
 }
 
+/// A joint's constant ratios in its Jacobian ([`Joint::stage`]), divided once per step rather
+/// than in each of the four stages: a division costs several multiplications' time.
+#[derive(Clone, Copy)]
+struct Ratios {
+    inverse_d: f64,
+    k_d: f64,
+    k_j: f64,
+    b_j: f64,
+}
+
+impl Ratios {
+    fn of(joint: &Joint) -> Self {
+        Self { inverse_d: 1.0 / joint.d, k_d: joint.k / joint.d, k_j: joint.k / joint.j, b_j: joint.b / joint.j }
+    }
+}
+
 /// One RK4 stage of a joint ([`Joint::stage`]).
 struct Stage {
     rate: SVector<f64, 4>,
@@ -284,13 +300,14 @@ impl Joint {
     fn transition(&self, s: &SVector<f64, 4>, u: f64, dt: f64) -> JointTransition {
         let (half, sixth) = (0.5 * dt, dt / 6.0);
         let identity = SMatrix::<f64, 4, 4>::identity();
-        let first = self.stage(s, &identity, u);
+        let ratios = Ratios::of(self);
+        let first = self.stage(s, &identity, u, &ratios);
         let (s2, m2) = (s + first.rate * half, identity + first.rate_sensitivity * half);
-        let second = self.stage(&s2, &m2, u);
+        let second = self.stage(&s2, &m2, u, &ratios);
         let (s3, m3) = (s + second.rate * half, identity + second.rate_sensitivity * half);
-        let third = self.stage(&s3, &m3, u);
+        let third = self.stage(&s3, &m3, u, &ratios);
         let (s4, m4) = (s + third.rate * dt, identity + third.rate_sensitivity * dt);
-        let fourth = self.stage(&s4, &m4, u);
+        let fourth = self.stage(&s4, &m4, u, &ratios);
         let sum = |f: fn(&Stage) -> SVector<f64, 2>| (f(&first) + (f(&second) + f(&third)) * 2.0 + f(&fourth)) * sixth;
         JointTransition {
             state: s + (first.rate + (second.rate + third.rate) * 2.0 + fourth.rate) * sixth,
@@ -308,24 +325,26 @@ impl Joint {
     }
 
     /// One RK4 stage at `s`, whose sensitivity to the step's start is `m`: the rate `f(s)` and
-    /// `J(s) m`, the link jerk and snap and their gradients times `m`.
-    fn stage(&self, s: &SVector<f64, 4>, m: &SMatrix<f64, 4, 4>, u: f64) -> Stage {
-        let Joint { d, gc, k, j, b } = *self;
+    /// `J(s) m`, the link jerk and snap and their gradients times `m`. The rates are the
+    /// dynamics' own functions; the gradients take the joint's `ratios`.
+    fn stage(&self, s: &SVector<f64, 4>, m: &SMatrix<f64, 4, 4>, u: f64, ratios: &Ratios) -> Stage {
+        let Joint { gc, k, .. } = *self;
+        let Ratios { inverse_d, k_d, k_j, b_j } = *ratios;
         let ql = LinkAngle::new(s[0]);
         let (a, am) = (self.link_acceleration(&ql, s[1]), self.motor_acceleration(u, s[0], s[1], s[3]));
-        let (a_ql, a_qm) = ((ql.sin * gc - k) / d, k / d);
+        let (a_ql, a_qm) = ((ql.sin * gc - k) * inverse_d, k_d);
         let jacobian = SMatrix::<f64, 4, 4>::from_rows(&[
             m.row(2).into_owned(),
             m.row(3).into_owned(),
             m.row(0) * a_ql + m.row(1) * a_qm,
-            (m.row(0) - m.row(1)) * (k / j) - m.row(3) * (b / j),
+            (m.row(0) - m.row(1)) * k_j - m.row(3) * b_j,
         ]);
-        let jerk = [s[2] * ql.cos * gc / d, 0.0, (ql.sin * gc - k) / d, k / d];
+        let jerk = [s[2] * ql.cos * gc * inverse_d, 0.0, a_ql, a_qm];
         let snap = [
-            (a_ql * ql.sin * gc + a * ql.cos * gc - s[2] * s[2] * ql.sin * gc - (a_ql - k / j) * k) / d,
-            (a_qm * ql.sin * gc - (a_qm + k / j) * k) / d,
-            2.0 * s[2] * ql.cos * gc / d,
-            -b * k / (j * d),
+            (a_ql * ql.sin * gc + a * ql.cos * gc - s[2] * s[2] * ql.sin * gc - (a_ql - k_j) * k) * inverse_d,
+            (a_qm * ql.sin * gc - (a_qm + k_j) * k) * inverse_d,
+            2.0 * s[2] * ql.cos * gc * inverse_d,
+            -b_j * k_d,
         ];
         Stage {
             rate: SVector::from([s[2], s[3], a, am]),

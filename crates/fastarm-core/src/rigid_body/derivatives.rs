@@ -4,23 +4,61 @@
 //! `f64` instead of a pass in dual numbers over every state. Generic over the scalar, so that one
 //! dual number through it gives the derivatives' rate along a direction (the jerk's Jacobian).
 
-use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+use nalgebra::storage::Storage;
+use nalgebra::{Const, Matrix, Matrix3, SMatrix, SVector, Vector3};
 
 use super::Chain;
 use super::spatial::{RigidInertia, SpatialVector, Subspace, Transform, cross_matrix};
 use crate::scalar::Real;
 
-/// The forward dynamics and its derivatives at one point, [`forward_dynamics_derivatives`].
+/// The forward dynamics and its derivatives at one point, [`forward_dynamics_derivatives`]:
+/// `q̈` and the pieces of `dq̈ = (M + B)⁻¹ (dτ − ∂ID/∂q dq − ∂ID/∂q̇ dq̇)`, kept apart so that a
+/// derivative along many directions ([`DynamicsDerivatives::along`]) multiplies by `(M + B)⁻¹`
+/// once.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DynamicsDerivatives<T: Real, const N: usize> {
     /// `q̈ = (M(q) + B)⁻¹ (τ − C(q, q̇) q̇ − g(q))`.
     pub acceleration: SVector<T, N>,
-    /// `∂q̈/∂q = −(M + B)⁻¹ ∂ID/∂q`, at the `q̈` above.
-    pub by_position: SMatrix<T, N, N>,
-    /// `∂q̈/∂q̇ = −(M + B)⁻¹ ∂ID/∂q̇`.
-    pub by_velocity: SMatrix<T, N, N>,
+    /// `∂ID/∂q`, the inverse dynamics' derivative by positions at `(q, q̇, q̈)`.
+    pub torque_by_position: SMatrix<T, N, N>,
+    /// `∂ID/∂q̇`, by velocities.
+    pub torque_by_velocity: SMatrix<T, N, N>,
     /// `∂q̈/∂τ = (M + B)⁻¹`.
     pub by_torque: SMatrix<T, N, N>,
+}
+
+impl<T: Real, const N: usize> DynamicsDerivatives<T, N> {
+    /// `∂q̈/∂q = −(M + B)⁻¹ ∂ID/∂q`.
+    pub fn by_position(&self) -> SMatrix<T, N, N> {
+        -(self.by_torque * self.torque_by_position)
+    }
+
+    /// `∂q̈/∂q̇ = −(M + B)⁻¹ ∂ID/∂q̇`.
+    pub fn by_velocity(&self) -> SMatrix<T, N, N> {
+        -(self.by_torque * self.torque_by_velocity)
+    }
+}
+
+impl<const N: usize> DynamicsDerivatives<f64, N> {
+    /// `q̈`'s derivative along `C` directions, given as the columns of the rates of the
+    /// positions, velocities and torques: `(M + B)⁻¹ (T_τ − ∂ID/∂q T_q − ∂ID/∂q̇ T_q̇)`, three
+    /// `N × N × C` products (the product with [`Self::by_position`] and [`Self::by_velocity`]
+    /// would cost two more `N × N × N` ones).
+    pub fn along<const C: usize, P, V>(
+        &self,
+        positions: &Matrix<f64, Const<N>, Const<C>, P>,
+        velocities: &Matrix<f64, Const<N>, Const<C>, V>,
+        torques: &SMatrix<f64, N, C>,
+    ) -> SMatrix<f64, N, C>
+    where
+        P: Storage<f64, Const<N>, Const<C>>,
+        V: Storage<f64, Const<N>, Const<C>>,
+    {
+        let mut rate = *torques;
+        rate.gemm(-1.0, &self.torque_by_position, positions, 1.0);
+        rate.gemm(-1.0, &self.torque_by_velocity, velocities, 1.0);
+        self.by_torque * rate
+    }
 }
 
 /// The kinematics, inertias and forces of the RNEA in the base frame.
@@ -240,7 +278,8 @@ impl<T: Real, const N: usize> BaseFrame<T, N> {
 /// Carpentier & Mansard 2018) cost `O(N²)` spatial products, where a dual-number pass over
 /// `2N` directions costs `2N` RNEAs in wide numbers. Every entry is NaN if `M + B` is not
 /// positive definite (not for a valid chain; [`inverse_spd`]), for the caller's finiteness check
-/// to report.
+/// to report. The result keeps `∂ID/∂q`, `∂ID/∂q̇` and `(M + B)⁻¹` apart: the products are
+/// [`DynamicsDerivatives::by_position`] and [`DynamicsDerivatives::by_velocity`].
 pub fn forward_dynamics_derivatives<T: Real, const N: usize>(
     chain: &Chain<N>,
     q: &SVector<T, N>,
@@ -257,12 +296,7 @@ pub fn forward_dynamics_derivatives<T: Real, const N: usize>(
     frame.add_accelerations(&acceleration);
     frame.joint_forces();
     let (position, velocity) = frame.inverse_dynamics_derivatives(&chain.base_acceleration());
-    DynamicsDerivatives {
-        acceleration,
-        by_position: -(by_torque * position),
-        by_velocity: -(by_torque * velocity),
-        by_torque,
-    }
+    DynamicsDerivatives { acceleration, torque_by_position: position, torque_by_velocity: velocity, by_torque }
 }
 
 /// The inverse of a symmetric positive definite matrix by `LDLᵀ` (no square root, so that dual

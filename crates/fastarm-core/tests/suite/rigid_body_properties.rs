@@ -147,8 +147,8 @@ fn analytic_derivatives_match_dual_numbers<const N: usize>(chain: &Chain<N>, see
         let (_, by_velocity) = jacobian(|dq| forward_dynamics(chain, &constant(&q), &dq, &constant(&tau)), &dq);
         let (_, by_torque) = jacobian(|tau| forward_dynamics(chain, &constant(&q), &constant(&dq), &tau), &tau);
         assert!(close(&derivatives.acceleration, &acceleration, 1e-11), "q̈ at {q}");
-        assert!(close(&derivatives.by_position, &by_position, 1e-10), "∂q̈/∂q at {q}");
-        assert!(close(&derivatives.by_velocity, &by_velocity, 1e-10), "∂q̈/∂q̇ at {q}");
+        assert!(close(&derivatives.by_position(), &by_position, 1e-10), "∂q̈/∂q at {q}");
+        assert!(close(&derivatives.by_velocity(), &by_velocity, 1e-10), "∂q̈/∂q̇ at {q}");
         assert!(close(&derivatives.by_torque, &by_torque, 1e-10), "∂q̈/∂τ at {q}");
     });
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -162,8 +162,8 @@ fn analytic_derivatives_match_dual_numbers<const N: usize>(chain: &Chain<N>, see
         assert!(close(&balance, &tau, 1e-11), "ID(q̈) + B q̈ = {balance} ≠ τ = {tau}");
         let (_, by_q) = jacobian(|q| inverse_dynamics(chain, &q, &constant(&dq), &constant(&ddq)), &q);
         let (_, by_dq) = jacobian(|dq| inverse_dynamics(chain, &constant(&q), &dq, &constant(&ddq)), &dq);
-        assert!(close(&derivatives.by_position, &-(inertia.cholesky().unwrap().solve(&by_q)), 1e-10), "∂q̈/∂q at {q}");
-        assert!(close(&derivatives.by_velocity, &-(inertia.cholesky().unwrap().solve(&by_dq)), 1e-10), "∂q̈/∂q̇");
+        assert!(close(&derivatives.by_position(), &-(inertia.cholesky().unwrap().solve(&by_q)), 1e-10), "∂q̈/∂q at {q}");
+        assert!(close(&derivatives.by_velocity(), &-(inertia.cholesky().unwrap().solve(&by_dq)), 1e-10), "∂q̈/∂q̇");
     });
 }
 

@@ -161,8 +161,8 @@ impl<const N: usize, const NX: usize, const NZ: usize, const NY: usize> ElasticA
     /// columns of `tangent`, the
     /// rigid-body part by [`forward_dynamics_derivatives`] and the springs, dampers and rotors
     /// written out: with `∂τ_J = K (T_θ − T_q) + D (T_θ̇ − T_q̇)` (`T_q` the tangent's `q` rows),
-    /// `∂q̈ = ∂FD/∂q T_q + ∂FD/∂q̇ T_q̇ + M⁻¹ ∂τ_J` and `∂θ̈ = −B⁻¹ (∂τ_J + b' T_θ̇)`, `b'` the
-    /// friction's slope.
+    /// `∂q̈ = M⁻¹ (∂τ_J − ∂ID/∂q T_q − ∂ID/∂q̇ T_q̇)` ([`crate::rigid_body::DynamicsDerivatives::along`]) and
+    /// `∂θ̈ = −B⁻¹ (∂τ_J + b' T_θ̇)`, `b'` the friction's slope.
     fn derivative_along(
         &self,
         x: &SVector<f64, NX>,
@@ -180,11 +180,13 @@ impl<const N: usize, const NX: usize, const NZ: usize, const NY: usize> ElasticA
             joint.stiffness * (tangent[(N + i, j)] - tangent[(i, j)])
                 + joint.damping * (tangent[(3 * N + i, j)] - tangent[(2 * N + i, j)])
         });
-        let link = links.by_position * rows(0) + links.by_velocity * rows(2) + links.by_torque * torque_rate;
-        // One slope per rotor, not one per tangent column: each costs a `tanh`.
+        let link = links.along(&rows(0), &rows(2), &torque_rate);
+        // One slope and one reciprocal per rotor, not one per tangent column: a `tanh` and a
+        // division.
         let slopes: [f64; N] = std::array::from_fn(|i| self.joints[i].drive.friction_slope(x[3 * N + i]));
+        let mobilities: [f64; N] = std::array::from_fn(|i| 1.0 / self.joints[i].drive.rotor_inertia);
         let motor = SMatrix::<f64, N, NX>::from_fn(|i, j| {
-            -(torque_rate[(i, j)] + slopes[i] * tangent[(3 * N + i, j)]) / self.joints[i].drive.rotor_inertia
+            -(torque_rate[(i, j)] + slopes[i] * tangent[(3 * N + i, j)]) * mobilities[i]
         });
         derivative.fixed_rows_mut::<N>(0).copy_from(&rows(2));
         derivative.fixed_rows_mut::<N>(N).copy_from(&rows(3));
@@ -366,14 +368,15 @@ impl<const N: usize, const NX: usize, const NZ: usize, const NY: usize> Outputs<
             &seeded(&torque, &torque_rate),
             &SVector::zeros(),
         );
+        let (by_position, by_velocity) = (links.by_position(), links.by_velocity());
         let moving = SMatrix::<f64, N, NX>::from_fn(|i, j| {
             let (block, k) = (j / N, j % N);
             let joint = &self.joints[k];
             let inverse = links.by_torque[(i, k)].eps;
             match block {
-                0 => links.by_position[(i, k)].eps - inverse * joint.stiffness,
+                0 => by_position[(i, k)].eps - inverse * joint.stiffness,
                 1 => inverse * joint.stiffness,
-                2 => links.by_velocity[(i, k)].eps - inverse * joint.damping,
+                2 => by_velocity[(i, k)].eps - inverse * joint.damping,
                 _ => inverse * joint.damping,
             }
         });

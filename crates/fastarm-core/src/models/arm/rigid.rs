@@ -109,8 +109,9 @@ impl<const N: usize, const NX: usize, const NZ: usize, const NY: usize> RigidArm
 
     /// `f(x)`, writing `Df(x) T` to `derivative`: the dynamics and their derivative along the
     /// columns of `tangent`, by
-    /// [`forward_dynamics_derivatives`] with the armature: `∂q̈ = ∂FD/∂q T_q + ∂FD/∂q̇ T_q̇
-    /// + (M + B)⁻¹ (T_d − b' T_q̇)` (`T_q` the tangent's `q` rows, `b'` the friction's slope).
+    /// [`forward_dynamics_derivatives`] with the armature:
+    /// `∂q̈ = (M + B)⁻¹ (T_d − b' T_q̇ − ∂ID/∂q T_q − ∂ID/∂q̇ T_q̇)` (`T_q` the tangent's `q`
+    /// rows, `b'` the friction's slope; [`crate::rigid_body::DynamicsDerivatives::along`]).
     fn derivative_along(
         &self,
         x: &SVector<f64, NX>,
@@ -129,7 +130,7 @@ impl<const N: usize, const NX: usize, const NZ: usize, const NY: usize> RigidArm
             disturbance - slopes[i] * tangent[(N + i, j)]
         });
         let (positions, velocities) = (tangent.fixed_rows::<N>(0), tangent.fixed_rows::<N>(N));
-        let link = links.by_position * positions + links.by_velocity * velocities + links.by_torque * drive_rate;
+        let link = links.along(&positions, &velocities, &drive_rate);
         derivative.fixed_rows_mut::<N>(0).copy_from(&velocities);
         derivative.fixed_rows_mut::<N>(N).copy_from(&link);
         if Self::DISTURBED {
