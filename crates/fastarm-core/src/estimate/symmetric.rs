@@ -9,6 +9,7 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::error::{Error, EstimationError};
+use crate::estimate::sigma_points::column;
 
 /// `(M + Mᵀ) / 2`: removes the rounding asymmetry of `A P Aᵀ`-type products, which would
 /// otherwise accumulate from step to step.
@@ -35,27 +36,26 @@ pub fn propagate_covariance<const N: usize>(
     driving: usize,
 ) -> SMatrix<f64, N, N> {
     let driving = driving.min(N);
-    // In place, column by column: temporaries and `axpy`'s `β y` would cost as much as the sums.
     let mut product = SMatrix::<f64, N, N>::zeros();
-    for (j, mut column) in product.column_iter_mut().enumerate() {
+    for j in 0..N {
+        let mut column = SVector::<f64, N>::zeros();
         for k in 0..driving {
-            let factor = covariance[(k, j)];
-            column.zip_apply(&transition.column(k), |entry, value| *entry += factor * value);
+            column.axpy(covariance[(k, j)], &transition.column(k), 1.0);
         }
         for i in driving..N {
             column[i] += covariance[(i, j)];
         }
+        product.set_column(j, &column);
     }
     let mut propagated = SMatrix::<f64, N, N>::zeros();
-    for (j, mut column) in propagated.column_iter_mut().enumerate() {
-        if j >= driving {
-            column.copy_from(&product.column(j));
-        }
+    for j in 0..N {
+        let mut column = if j >= driving { column(&product, j) } else { SVector::zeros() };
         for k in 0..driving {
-            let factor = transition[(j, k)];
-            column.zip_apply(&product.column(k), |entry, value| *entry += factor * value);
+            column.axpy(transition[(j, k)], &product.column(k), 1.0);
         }
+        propagated.set_column(j, &column);
     }
+    // In place: `symmetrise`'s transpose and sum would be two more matrices.
     symmetrise_in_place(&mut propagated);
     propagated
 }
