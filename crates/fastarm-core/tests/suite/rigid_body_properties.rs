@@ -134,10 +134,10 @@ fn dual_number_jacobian_of_inverse_dynamics_matches_finite_differences() {
     dual_jacobian_matches_differences(&prismatic_arm(), 16);
 }
 
-/// Kinetic plus potential energy of the chain, `½ q̇ᵀ M q̇ − Σ mᵢ g · cᵢ`.
 /// The analytic derivatives of the forward dynamics against dual numbers: through the ABA
 /// without armature; with armature, `(M + B)⁻¹` and `−(M + B)⁻¹ ∂ID/∂(q, q̇)` with the RNEA's
-/// derivatives in dual numbers at the returned `q̈`, at seeded states.
+/// derivatives in dual numbers at the returned `q̈`, and `along` against those matrices times
+/// the directions, at seeded states.
 fn analytic_derivatives_match_dual_numbers<const N: usize>(chain: &Chain<N>, seed: u64) {
     let constant = |v: &SVector<f64, N>| v.map(DualSVec64::from_re);
     each_state(chain, seed, |chain, [q, dq, tau]| {
@@ -164,6 +164,13 @@ fn analytic_derivatives_match_dual_numbers<const N: usize>(chain: &Chain<N>, see
         let (_, by_dq) = jacobian(|dq| inverse_dynamics(chain, &constant(&q), &dq, &constant(&ddq)), &dq);
         assert!(close(&derivatives.by_position(), &-(inertia.cholesky().unwrap().solve(&by_q)), 1e-10), "∂q̈/∂q at {q}");
         assert!(close(&derivatives.by_velocity(), &-(inertia.cholesky().unwrap().solve(&by_dq)), 1e-10), "∂q̈/∂q̇");
+        // Along directions, (M + B)⁻¹ applied last: the formed derivatives times the directions.
+        let positions = SMatrix::<f64, N, 3>::from_fn(|i, j| ((3 * i + j) as f64 * 0.7).sin());
+        let (velocities, torques) = (positions.map(|v| v.cos()), positions.map(|v| 2.0 * v - 0.3));
+        let formed = derivatives.by_position() * positions
+            + derivatives.by_velocity() * velocities
+            + derivatives.by_torque * torques;
+        assert!(close(&derivatives.along(&positions, &velocities, &torques), &formed, 1e-12), "along at {q}");
     });
 }
 
@@ -175,6 +182,7 @@ fn analytic_dynamics_derivatives_match_dual_numbers() {
     analytic_derivatives_match_dual_numbers(&prismatic_arm(), 24);
 }
 
+/// Kinetic plus potential energy of the chain, `½ q̇ᵀ M q̇ − Σ mᵢ g · cᵢ`.
 fn energy<const N: usize>(chain: &Chain<N>, q: &SVector<f64, N>, dq: &SVector<f64, N>) -> f64 {
     let kinetic = 0.5 * (dq.transpose() * mass_matrix(chain, q) * dq)[0];
     let poses = forward_kinematics(chain, q);
