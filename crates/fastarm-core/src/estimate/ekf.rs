@@ -10,8 +10,8 @@ use nalgebra::{SMatrix, SVector};
 use crate::error::{Error, EstimationError};
 use crate::estimate::engine::square_roots;
 use crate::estimate::measurement::{
-    Correction, GateMemory, MeasurementMask, UpdateReport, correction, covariance_times_transpose, gain_times_column,
-    sensitivity_times, sensitivity_times_diagonal, used_indices,
+    Correction, GateMemory, MeasurementMask, UpdateReport, correction, covariance_times_transpose, each_gain_column,
+    sensitivity_times, sensitivity_times_diagonal,
 };
 use crate::estimate::repair::Repair;
 use crate::estimate::settings::{FilterSettings, ValidatedSettings};
@@ -157,13 +157,10 @@ fn joseph_spread<const NX: usize, const NZ: usize>(
     cross: &SMatrix<f64, NX, NZ>,
     available: &[bool; NZ],
 ) -> SMatrix<f64, NX, NX> {
-    let (rows, count) = used_indices(available);
-    let used = &rows[..count];
     let mut spread = SMatrix::<f64, NX, NX>::zeros();
-    for &a in used {
-        let column = gain_times_column(gain, innovation_covariance, used, a) * 0.5 - cross.column(a);
-        spread.ger(1.0, &column, &gain.column(a), 1.0);
-    }
+    each_gain_column(gain, innovation_covariance, available, |a, product| {
+        spread.ger(1.0, &(product * 0.5 - cross.column(a)), &gain.column(a), 1.0);
+    });
     spread
 }
 

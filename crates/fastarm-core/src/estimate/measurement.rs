@@ -291,34 +291,37 @@ pub(crate) fn gain_sandwich<const NX: usize, const NZ: usize>(
     innovation_covariance: &SMatrix<f64, NZ, NZ>,
     available: &[bool; NZ],
 ) -> SMatrix<f64, NX, NX> {
-    let (rows, count) = used_indices(available);
-    let used = &rows[..count];
     let mut sandwich = SMatrix::<f64, NX, NX>::zeros();
-    for &a in used {
-        let spread = gain_times_column(gain, innovation_covariance, used, a);
+    each_gain_column(gain, innovation_covariance, available, |a, spread| {
         for j in 0..NX {
             let weight = gain[(j, a)];
             let lower = &mut sandwich.as_mut_slice()[j * NX + j..(j + 1) * NX];
             lower.iter_mut().zip(&spread.as_slice()[j..]).for_each(|(entry, w)| *entry += w * weight);
         }
-    }
+    });
     sandwich.fill_upper_triangle_with_lower_triangle();
     sandwich
 }
 
-/// Column `a` of `K S`, `Σ_b S[b, a] K[:, b]`, over the `used` columns `b` of `K` (the others
-/// are zero).
-pub(crate) fn gain_times_column<const NX: usize, const NZ: usize>(
+/// Calls `visit(a, (K S)[:, a])` for each used column `a` of `K`, ascending, with
+/// `(K S)[:, a] = Σ_b S[b, a] K[:, b]` summed over the used columns `b` alone (those of missing
+/// or rejected measurements are zero): what the EKF's Joseph form and the UKFs' `K S Kᵀ` are
+/// built from.
+pub(crate) fn each_gain_column<const NX: usize, const NZ: usize>(
     gain: &SMatrix<f64, NX, NZ>,
     innovation_covariance: &SMatrix<f64, NZ, NZ>,
-    used: &[usize],
-    a: usize,
-) -> SVector<f64, NX> {
-    let mut column = SVector::<f64, NX>::zeros();
-    for &b in used {
-        column.axpy(innovation_covariance[(b, a)], &gain.column(b), 1.0);
+    available: &[bool; NZ],
+    mut visit: impl FnMut(usize, SVector<f64, NX>),
+) {
+    let (rows, count) = used_indices(available);
+    let used = &rows[..count];
+    for &a in used {
+        let mut column = SVector::<f64, NX>::zeros();
+        for &b in used {
+            column.axpy(innovation_covariance[(b, a)], &gain.column(b), 1.0);
+        }
+        visit(a, column);
     }
-    column
 }
 
 /// The indices `i` with `available[i]`, ascending, in the leading entries, and their count.
